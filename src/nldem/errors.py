@@ -1,0 +1,17 @@
+"""The project's own exceptions: every user-facing failure is one of these."""
+
+
+class NldemError(Exception):
+    """Base class: an error with a message meant for the user (no traceback needed)."""
+
+
+class ConfigError(NldemError, ValueError):
+    """A configuration key or value is invalid; the message names the key."""
+
+
+class PackingError(NldemError, ValueError):
+    """A packing request or packing file is invalid; the message names the parameter."""
+
+
+class InstabilityError(NldemError, RuntimeError):
+    """The simulation became unstable (NaN, blow-up, lost particles)."""
