@@ -1,0 +1,44 @@
+"""Scalar 3-vector helpers for numba kernels (plain functions: reusable by a CPU or GPU backend)."""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def cross(ax, ay, az, bx, by, bz):
+    """a × b, component-wise."""
+    return ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx
+
+
+@njit(cache=True, inline="always")
+def dot(ax, ay, az, bx, by, bz):
+    return ax * bx + ay * by + az * bz
+
+
+@njit(cache=True, inline="always")
+def rotate_minimal(vx, vy, vz, ox, oy, oz, nx, ny, nz):
+    """Rotate vector v by the smallest rotation taking unit vector o onto unit vector n.
+
+    Rodrigues' formula with axis k = o × n, cos θ = o·n:
+    v' = v cos θ + (k̂ × v) sin θ + k̂ (k̂·v)(1 − cos θ); written without normalising k
+    (|k| = sin θ) so it is exact for small angles: v' = v c + k × v + k (k·v)/(1 + c).
+    """
+    kx, ky, kz = cross(ox, oy, oz, nx, ny, nz)
+    c = dot(ox, oy, oz, nx, ny, nz)
+    if c <= -0.999999:  # antiparallel: no unique minimal rotation; keep v (never happens per step)
+        return vx, vy, vz
+    cx, cy, cz = cross(kx, ky, kz, vx, vy, vz)
+    kv = dot(kx, ky, kz, vx, vy, vz) / (1.0 + c)
+    return vx * c + cx + kx * kv, vy * c + cy + ky * kv, vz * c + cz + kz * kv
+
+
+@njit(cache=True, inline="always")
+def rotate_about(vx, vy, vz, nx, ny, nz, angle):
+    """Rotate v about unit axis n by ``angle`` [rad] (Rodrigues)."""
+    c = math.cos(angle)
+    s = math.sin(angle)
+    cx, cy, cz = cross(nx, ny, nz, vx, vy, vz)
+    nv = dot(nx, ny, nz, vx, vy, vz) * (1.0 - c)
+    return vx * c + cx * s + nx * nv, vy * c + cy * s + ny * nv, vz * c + cz * s + nz * nv

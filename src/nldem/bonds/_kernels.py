@@ -1,0 +1,208 @@
+"""Numba kernel of the non-local bond law (DESIGN §1.3–1.8, §1.10 for broken bonds).
+
+Per bond b between particles i and j (normal n from j to i, δ = d0 − d, A the bond area, σ_b the
+averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
+
+* normal force on i along n (compression positive), seed Eqs. 2–3:
+  F_n = k_n δ − ν A (σ'_t1t1 + σ'_t2t2),  with σ'_t1t1 + σ'_t2t2 = tr σ_b − n·σ_b·n;
+* tangential spring, incremental: F_t ← rotate(F_t) − k_t Δu_t, Δu_t the tangential relative
+  displacement of the contact point (the mid-gap point) over the step, rotations included;
+* extra shear force, seed Eq. 6: F_x = T − rotate(F_t,old), with T = −A (σ_b n)_t the tangential
+  traction of σ_b on i's face (outward normal −n); |F_x| is clipped to |T| (on the vector's
+  magnitude, so that the clip does not depend on the choice of t1, t2);
+* bending and torsion moments, incremental: M ← rotate(M) − c_M (k_b Δθ_bend + k_tw Δθ_twist),
+  k_b = E I / d0, k_tw = G J / d0, Δθ = (ω_i − ω_j) Δt;
+* viscous damping c = 2γ√(m* k) on the normal and tangential relative velocities.
+
+A broken bond is a frictional contact: no tension (F_n ≥ 0, zero when δ ≤ 0), Poisson term only in
+compression, |F_t| ≤ μ F_n, no moments, no extra shear force.
+
+The kernel writes per bond the elastic force on i (used by the stress tensor), the damping force
+on i, and the torques on i and on j; the particle loop in ``nldem.assembly`` gathers them.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .._vec import cross, dot, rotate_about, rotate_minimal
+from ..material import GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
+
+
+@njit(parallel=True, cache=True)
+def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
+                normal, ft, fx, moment, force, fdamp, torque_i, torque_j, branch, dist,
+                law, dt):
+    """Evaluate every bond once (prange over bonds; each iteration writes only bond b's slots)."""
+    nu = law[NU]
+    poisson = law[POISSON_ON]
+    shear = law[SHEAR_ON]
+    shear_torque = law[SHEAR_TORQUE]
+    cmom = law[MOMENTS_ON]
+    mu = law[MU]
+    gamma = law[GAMMA]
+    nb = bi.shape[0]
+    for b in prange(nb):
+        i = bi[b]
+        j = bj[b]
+        dxx = x[i, 0] - x[j, 0]
+        dxy = x[i, 1] - x[j, 1]
+        dxz = x[i, 2] - x[j, 2]
+        d = math.sqrt(dxx * dxx + dxy * dxy + dxz * dxz)
+        nx = dxx / d
+        ny = dxy / d
+        nz = dxz / d
+        # carry the histories into the new frame: minimal rotation of the normal, then the mean
+        # spin of the pair about the normal
+        ox = normal[b, 0]
+        oy = normal[b, 1]
+        oz = normal[b, 2]
+        wix, wiy, wiz = w[i, 0], w[i, 1], w[i, 2]
+        wjx, wjy, wjz = w[j, 0], w[j, 1], w[j, 2]
+        spin = 0.5 * dot(wix + wjx, wiy + wjy, wiz + wjz, nx, ny, nz) * dt
+        tx, ty, tz = rotate_minimal(ft[b, 0], ft[b, 1], ft[b, 2], ox, oy, oz, nx, ny, nz)
+        tx, ty, tz = rotate_about(tx, ty, tz, nx, ny, nz, spin)
+        tn = dot(tx, ty, tz, nx, ny, nz)
+        tx -= tn * nx
+        ty -= tn * ny
+        tz -= tn * nz
+        mx, my, mz = rotate_minimal(moment[b, 0], moment[b, 1], moment[b, 2], ox, oy, oz, nx, ny, nz)
+        mx, my, mz = rotate_about(mx, my, mz, nx, ny, nz, spin)
+        normal[b, 0] = nx
+        normal[b, 1] = ny
+        normal[b, 2] = nz
+        # branch lengths: centre to the mid-gap point
+        ai = 0.5 * (d + r[i] - r[j])
+        aj = d - ai
+        branch[b] = ai
+        dist[b] = d
+        # velocity of the contact point on i relative to that on j
+        cix, ciy, ciz = cross(wix, wiy, wiz, -nx * ai, -ny * ai, -nz * ai)
+        cjx, cjy, cjz = cross(wjx, wjy, wjz, nx * aj, ny * aj, nz * aj)
+        dvx = v[i, 0] + cix - v[j, 0] - cjx
+        dvy = v[i, 1] + ciy - v[j, 1] - cjy
+        dvz = v[i, 2] + ciz - v[j, 2] - cjz
+        dvn = dot(dvx, dvy, dvz, nx, ny, nz)
+        dvtx = dvx - dvn * nx
+        dvty = dvy - dvn * ny
+        dvtz = dvz - dvn * nz
+        delta = d0[b] - d
+        a = area[b]
+        # bond tensor (seed Eq. 5) and its traction on the plane of normal n
+        s00 = 0.5 * (sigma[i, 0, 0] + sigma[j, 0, 0])
+        s11 = 0.5 * (sigma[i, 1, 1] + sigma[j, 1, 1])
+        s22 = 0.5 * (sigma[i, 2, 2] + sigma[j, 2, 2])
+        s01 = 0.5 * (sigma[i, 0, 1] + sigma[j, 0, 1])
+        s12 = 0.5 * (sigma[i, 1, 2] + sigma[j, 1, 2])
+        s02 = 0.5 * (sigma[i, 0, 2] + sigma[j, 0, 2])
+        trx = s00 * nx + s01 * ny + s02 * nz
+        try_ = s01 * nx + s11 * ny + s12 * nz
+        trz = s02 * nx + s12 * ny + s22 * nz
+        snn = dot(trx, try_, trz, nx, ny, nz)
+        lateral = s00 + s11 + s22 - snn  # σ'_t1t1 + σ'_t2t2
+        mstar = m[i] * m[j] / (m[i] + m[j])
+        cn = 2.0 * gamma * math.sqrt(mstar * kn[b])
+        ct = 2.0 * gamma * math.sqrt(mstar * kt[b])
+        fxx = 0.0
+        fxy = 0.0
+        fxz = 0.0
+        damp = 1.0
+        if intact[b] == 1:
+            fn = kn[b] * delta - poisson * nu * a * (lateral)
+            tx -= kt[b] * dvtx * dt
+            ty -= kt[b] * dvty * dt
+            tz -= kt[b] * dvtz * dt
+            if shear != 0.0:
+                # target tangential force: traction of σ_b on i's face, outward normal −n
+                gx = -a * (trx - snn * nx)
+                gy = -a * (try_ - snn * ny)
+                gz = -a * (trz - snn * nz)
+                # old spring force (rotated, before this step's increment)
+                px = gx - (tx + kt[b] * dvtx * dt)
+                py = gy - (ty + kt[b] * dvty * dt)
+                pz = gz - (tz + kt[b] * dvtz * dt)
+                pmag = math.sqrt(px * px + py * py + pz * pz)
+                gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
+                if pmag > gmag:
+                    sc = gmag / pmag
+                    px *= sc
+                    py *= sc
+                    pz *= sc
+                fxx = px
+                fxy = py
+                fxz = pz
+            if cmom != 0.0:
+                dthx = (wix - wjx) * dt
+                dthy = (wiy - wjy) * dt
+                dthz = (wiz - wjz) * dt
+                twist = dot(dthx, dthy, dthz, nx, ny, nz)
+                bx = dthx - twist * nx
+                by = dthy - twist * ny
+                bz = dthz - twist * nz
+                mx -= cmom * (kb[b] * bx + ktw[b] * twist * nx)
+                my -= cmom * (kb[b] * by + ktw[b] * twist * ny)
+                mz -= cmom * (kb[b] * bz + ktw[b] * twist * nz)
+            else:
+                mx = 0.0
+                my = 0.0
+                mz = 0.0
+        else:
+            mx = 0.0
+            my = 0.0
+            mz = 0.0
+            if delta > 0.0:
+                fn = kn[b] * delta - poisson * nu * a * lateral
+                if fn < 0.0:
+                    fn = 0.0
+                tx -= kt[b] * dvtx * dt
+                ty -= kt[b] * dvty * dt
+                tz -= kt[b] * dvtz * dt
+                tmag = math.sqrt(tx * tx + ty * ty + tz * tz)
+                tmax = mu * fn
+                if tmag > tmax:
+                    sc = tmax / tmag
+                    tx *= sc
+                    ty *= sc
+                    tz *= sc
+                    ct = 0.0  # sliding: friction is the dissipation
+            else:
+                fn = 0.0
+                tx = 0.0
+                ty = 0.0
+                tz = 0.0
+                damp = 0.0
+        ft[b, 0] = tx
+        ft[b, 1] = ty
+        ft[b, 2] = tz
+        fx[b, 0] = fxx
+        fx[b, 1] = fxy
+        fx[b, 2] = fxz
+        moment[b, 0] = mx
+        moment[b, 1] = my
+        moment[b, 2] = mz
+        force[b, 0] = fn * nx + tx + fxx
+        force[b, 1] = fn * ny + ty + fxy
+        force[b, 2] = fn * nz + tz + fxz
+        fdnx = -damp * cn * dvn * nx
+        fdny = -damp * cn * dvn * ny
+        fdnz = -damp * cn * dvn * nz
+        fdtx = -damp * ct * dvtx
+        fdty = -damp * ct * dvty
+        fdtz = -damp * ct * dvtz
+        fdamp[b, 0] = fdnx + fdtx
+        fdamp[b, 1] = fdny + fdty
+        fdamp[b, 2] = fdnz + fdtz
+        # tangential force acting at the contact point (the couple of F_x only if asked for)
+        qx = tx + fdtx + shear_torque * fxx
+        qy = ty + fdty + shear_torque * fxy
+        qz = tz + fdtz + shear_torque * fxz
+        c1x, c1y, c1z = cross(-nx * ai, -ny * ai, -nz * ai, qx, qy, qz)
+        torque_i[b, 0] = c1x + mx
+        torque_i[b, 1] = c1y + my
+        torque_i[b, 2] = c1z + mz
+        c2x, c2y, c2z = cross(nx * aj, ny * aj, nz * aj, -qx, -qy, -qz)
+        torque_j[b, 0] = c2x - mx
+        torque_j[b, 1] = c2y - my
+        torque_j[b, 2] = c2z - mz

@@ -1,0 +1,152 @@
+"""Atomic file writes: a reader sees either the old file or the complete new one, never a part.
+
+Each writer writes to a temporary file in the destination's directory, flushes and fsyncs it,
+then ``os.replace``-s it over the destination. If anything raises before that, the temporary
+file is removed and the previous file (if any) is left untouched.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from nldem.errors import ConfigError
+
+__all__ = [
+    "atomic_open",
+    "atomic_path",
+    "atomic_write_text",
+    "atomic_write_bytes",
+    "atomic_savez",
+    "atomic_savez_compressed",
+    "prepare_output_dir",
+]
+
+
+def _umask_mode() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+def _target_mode(path: Path) -> int:
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        return _umask_mode()
+
+
+def _fsync_dir(directory: Path) -> None:
+    if os.name != "posix":
+        return
+    with contextlib.suppress(OSError):
+        fd = os.open(directory, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _remove(p: str) -> None:
+    with contextlib.suppress(OSError):
+        os.unlink(p)
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
+    """Yield a temporary path (same directory, same suffix) to be written by a library that
+    wants a file name (meshio, matplotlib); on success it replaces ``path`` atomically."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        with open(tmp, "rb+") as f:
+            os.fsync(f.fileno())
+        os.chmod(tmp, _target_mode(path))
+        os.replace(tmp, path)
+    except BaseException:
+        _remove(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+@contextlib.contextmanager
+def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None = None,
+                newline: str | None = None) -> Iterator[IO[Any]]:
+    """``with atomic_open(path, "w") as f: ...`` — like ``open`` for writing, but atomic.
+
+    ``mode`` is ``"w"``/``"wt"`` (text, UTF-8 by default) or ``"wb"`` (binary).
+    """
+    if mode not in ("w", "wt", "wb"):
+        raise ValueError(f"atomic_open: mode must be 'w', 'wt' or 'wb', got {mode!r}")
+    path = Path(path)
+    binary = "b" in mode
+    if not binary and encoding is None:
+        encoding = "utf-8"
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, mode, encoding=None if binary else encoding,
+                       newline=None if binary else newline) as f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.chmod(tmp, _target_mode(path))
+        os.replace(tmp, path)
+    except BaseException:
+        _remove(tmp)
+        raise
+    _fsync_dir(path.parent)
+
+
+def atomic_write_text(path: str | os.PathLike, text: str, encoding: str = "utf-8") -> Path:
+    """Write ``text`` to ``path`` atomically; returns the path."""
+    with atomic_open(path, "w", encoding=encoding) as f:
+        f.write(text)
+    return Path(path)
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    with atomic_open(path, "wb") as f:
+        f.write(data)
+    return Path(path)
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
+    """``numpy.savez`` to exactly ``path`` (no ``.npz`` appended), atomically."""
+    import numpy as np
+
+    with atomic_open(path, "wb") as f:
+        np.savez(f, **arrays)
+    return Path(path)
+
+
+def atomic_savez_compressed(path: str | os.PathLike, **arrays: Any) -> Path:
+    """``numpy.savez_compressed`` to exactly ``path``, atomically."""
+    import numpy as np
+
+    with atomic_open(path, "wb") as f:
+        np.savez_compressed(f, **arrays)
+    return Path(path)
+
+
+def prepare_output_dir(path: str | os.PathLike, overwrite: bool = False) -> Path:
+    """Create the output directory (and parents). An existing non-empty directory is an error
+    unless ``overwrite`` is true (its files are then left to be replaced one by one, not
+    deleted). Returns the path."""
+    path = Path(path)
+    if path.exists():
+        if not path.is_dir():
+            raise ConfigError(f"output directory '{path}' exists and is not a directory")
+        if not overwrite and any(path.iterdir()):
+            raise ConfigError(f"output directory '{path}' exists and is not empty; use --overwrite")
+        return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"output directory '{path}': cannot create it ({exc})") from None
+    return path

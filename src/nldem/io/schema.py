@@ -1,0 +1,291 @@
+"""The configuration schema: every key, its type, default, range, unit and meaning.
+
+One line per key in ``SCHEMA`` below (dotted name ``table.key``). To add a key, add a line.
+
+Types: ``bool``, ``int``, ``float`` (ints accepted and converted), ``str``, ``FloatList``
+(``list[float]``, optionally of fixed length) and ``FloatDict`` (``dict[str, float]``: free
+user parameters). Bools are never accepted for numbers, nor numbers for bools.
+Floats must be finite; ints must fit in int64.
+
+``Field.validate(key, value)`` returns the normalised value or raises ``ConfigError`` with a
+message that names the key, the bad value and what was expected, e.g.
+``loading.velocity = -0.1: must be > 0 m/s``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from numbers import Integral, Real
+from typing import Any
+
+from nldem.errors import ConfigError
+
+_INT64_MAX = 2**63 - 1
+
+
+class FloatList:
+    """Marker type: a list of floats (``list[float]``); ``length`` fixes its length."""
+
+    def __init__(self, length: int | None = None):
+        self.length = length
+
+    def __repr__(self) -> str:
+        return f"list[float] (length {self.length})" if self.length else "list[float]"
+
+
+class FloatDict:
+    """Marker type: a table of named floats (``dict[str, float]``), e.g. user-surface parameters."""
+
+    def __repr__(self) -> str:
+        return "dict[str, float]"
+
+
+def fmt_value(value: Any, limit: int = 80) -> str:
+    """Render a value the way it would be written in TOML (for error messages)."""
+    if isinstance(value, bool):
+        s = "true" if value else "false"
+    elif isinstance(value, str):
+        s = '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    elif isinstance(value, float):
+        s = repr(value)
+    elif isinstance(value, (list, tuple)):
+        s = "[" + ", ".join(fmt_value(v, limit) for v in value) + "]"
+    elif isinstance(value, dict):
+        s = "{" + ", ".join(f"{k} = {fmt_value(v, limit)}" for k, v in value.items()) + "}"
+    else:
+        s = repr(value)
+    return s if len(s) <= limit else s[: limit - 3] + "..."
+
+
+def _num(v: float) -> str:
+    return f"{v:g}"
+
+
+@dataclass(frozen=True)
+class Field:
+    """One configuration key: type, default and constraints (applied to each element of a list)."""
+
+    type: Any
+    default: Any
+    unit: str = ""
+    min: float | None = None
+    max: float | None = None
+    min_exclusive: bool = False
+    max_exclusive: bool = False
+    choices: tuple | None = None
+    doc: str = ""
+
+    # ---- descriptions -------------------------------------------------------------------
+    def type_name(self) -> str:
+        t = self.type
+        if t is bool:
+            return "a boolean (true or false)"
+        if t is int:
+            return "an integer"
+        if t is float:
+            return "a number"
+        if t is str:
+            return "a string"
+        if isinstance(t, FloatList):
+            return f"a list of {t.length} numbers" if t.length else "a list of numbers"
+        if isinstance(t, FloatDict):
+            return "a table of numbers (name = value)"
+        return repr(t)
+
+    def range_text(self) -> str:
+        """e.g. '> 0 m/s', 'in [0, 0.5)', '' when unconstrained."""
+        unit = f" {self.unit}" if self.unit else ""
+        lo, hi = self.min, self.max
+        if lo is not None and hi is not None:
+            lb = "(" if self.min_exclusive else "["
+            rb = ")" if self.max_exclusive else "]"
+            return f"in {lb}{_num(lo)}, {_num(hi)}{rb}{unit}"
+        if lo is not None:
+            return f"{'>' if self.min_exclusive else '>='} {_num(lo)}{unit}"
+        if hi is not None:
+            return f"{'<' if self.max_exclusive else '<='} {_num(hi)}{unit}"
+        return ""
+
+    def describe(self) -> str:
+        """One-line human description: type, range/choices, unit."""
+        parts = [self.type_name()]
+        if self.choices:
+            parts.append("one of " + ", ".join(fmt_value(c) for c in self.choices))
+        r = self.range_text()
+        if r:
+            parts.append(r if not isinstance(self.type, FloatList) else f"each {r}")
+        elif self.unit:
+            parts.append(f"in {self.unit}")
+        return ", ".join(parts)
+
+    # ---- validation ---------------------------------------------------------------------
+    def _fail(self, key: str, value: Any, what: str) -> ConfigError:
+        return ConfigError(f"{key} = {fmt_value(value)}: {what}")
+
+    def _expected(self, key: str, value: Any) -> ConfigError:
+        unit = f" (in {self.unit})" if self.unit and self.type is not str else ""
+        return self._fail(key, value, f"expected {self.type_name()}{unit}, got {type(value).__name__}")
+
+    def _check_range(self, key: str, shown: Any, v: float, prefix: str = "") -> None:
+        ok = True
+        if self.min is not None:
+            ok &= v > self.min if self.min_exclusive else v >= self.min
+        if self.max is not None:
+            ok &= v < self.max if self.max_exclusive else v <= self.max
+        if not ok:
+            raise self._fail(key, shown, f"{prefix}must be {self.range_text()}")
+
+    def _to_float(self, key: str, shown: Any, v: Any, prefix: str = "") -> float:
+        if isinstance(v, bool) or not isinstance(v, Real):
+            raise self._fail(key, shown, f"{prefix}expected a number, got {type(v).__name__}")
+        try:
+            f = float(v)
+        except (OverflowError, ValueError, TypeError):
+            raise self._fail(key, shown, f"{prefix}number out of range") from None
+        if not math.isfinite(f):
+            raise self._fail(key, shown, f"{prefix}must be a finite number")
+        return f
+
+    def validate(self, key: str, value: Any) -> Any:
+        """Return the normalised value, or raise ConfigError naming ``key``."""
+        t = self.type
+        if t is bool:
+            if not isinstance(value, bool):
+                raise self._expected(key, value)
+            return value
+        if t is int:
+            if isinstance(value, bool):
+                raise self._expected(key, value)
+            if isinstance(value, Integral):
+                v = int(value)
+            elif isinstance(value, float) and math.isfinite(value) and value.is_integer():
+                v = int(value)  # 4e3 from the command line is accepted as 4000
+            else:
+                raise self._expected(key, value)
+            if abs(v) > _INT64_MAX:
+                raise self._fail(key, value, "integer out of range (int64)")
+            self._check_range(key, value, v)
+            return v
+        if t is float:
+            if isinstance(value, bool) or not isinstance(value, Real):
+                raise self._expected(key, value)
+            v = self._to_float(key, value, value)
+            self._check_range(key, value, v)
+            return v
+        if t is str:
+            if not isinstance(value, str):
+                raise self._expected(key, value)
+            if self.choices is not None and value not in self.choices:
+                import difflib
+
+                close = difflib.get_close_matches(value, [str(c) for c in self.choices], n=1)
+                hint = f" (did you mean {fmt_value(close[0])}?)" if close else ""
+                raise self._fail(
+                    key, value, "must be one of " + ", ".join(fmt_value(c) for c in self.choices) + hint
+                )
+            return value
+        if isinstance(t, FloatList):
+            if not isinstance(value, (list, tuple)):
+                raise self._expected(key, value)
+            if t.length is not None and len(value) != t.length:
+                raise self._fail(key, value, f"expected a list of {t.length} numbers, got {len(value)}")
+            out = []
+            for i, e in enumerate(value):
+                f = self._to_float(key, value, e, prefix=f"element {i}: ")
+                self._check_range(key, value, f, prefix=f"element {i} ")
+                out.append(f)
+            return out
+        if isinstance(t, FloatDict):
+            if not isinstance(value, dict):
+                raise self._expected(key, value)
+            out = {}
+            for k, e in value.items():
+                if not isinstance(k, str):
+                    raise self._fail(key, value, f"parameter names must be strings, got {k!r}")
+                out[k] = self._to_float(f"{key}.{k}", e, e)
+                self._check_range(f"{key}.{k}", e, out[k])
+            return out
+        raise TypeError(f"schema field {key}: unsupported type {t!r}")  # a bug in SCHEMA
+
+
+F = Field  # short alias for the table below
+
+# fmt: off
+# key                          type           default                  constraint / unit / doc
+SCHEMA: dict[str, Field] = {
+    "scenario.name":             F(str,   "elastic", choices=("elastic", "ucs", "bts", "shear"), doc="which laboratory test to run"),
+
+    "specimen.shape":            F(str,   "cylinder", choices=("cylinder", "box", "shear_specimen"), doc="specimen geometry"),
+    "specimen.diameter":         F(float, 0.1, "m", min=0, min_exclusive=True, doc="cylinder diameter"),
+    "specimen.height":           F(float, 0.2, "m", min=0, min_exclusive=True, doc="cylinder height"),
+    "specimen.size":             F(FloatList(3), [0.022, 0.022, 0.044], "m", min=0, min_exclusive=True, doc="box edge lengths (x, y, z)"),
+    "specimen.count":            F(int,   4000, min=10, doc="number of particles"),
+    "specimen.seed":             F(int,   0, min=0, doc="random seed of the packing"),
+    "specimen.packing":          F(str,   "", doc='path to a packing file; "" = generate one'),
+    "specimen.radius_ratio":     F(float, 2.0, min=1, doc="largest / smallest radius"),
+    "specimen.distribution":     F(str,   "uniform", choices=("uniform", "lognormal"), doc="radius distribution"),
+    "specimen.cache_dir":        F(str,   "", doc='packing cache directory; "" = default cache'),
+
+    "material.young_modulus":    F(float, 40e9, "Pa", min=0, min_exclusive=True, doc="target Young's modulus"),
+    "material.poisson_ratio":    F(float, 0.2, min=0, max=0.5, max_exclusive=True, doc="target Poisson ratio"),
+    "material.density":          F(float, 2400.0, "kg/m^3", min=0, min_exclusive=True, doc="material density"),
+
+    "bonds.coordination":        F(float, 10.0, min=0, doc="target mean bonds per particle; 0 = use bonds.tolerance"),
+    "bonds.tolerance":           F(float, 0.05, min=0, doc="gap tolerance relative to the mean radius"),
+    "bonds.poisson_term":        F(bool,  True, doc="non-local Poisson term in the normal force"),
+    "bonds.shear_term":          F(bool,  True, doc="non-local shear term in the tangential force"),
+    "bonds.shear_torque":        F(bool,  False, doc="torque of the shear term"),
+    "bonds.moments":             F(bool,  True, doc="bond bending/twisting moments"),
+    "bonds.moment_coefficient":  F(float, 1.0, min=0, doc="scale of the bond moments"),
+    "bonds.area":                F(str,   "consistent", choices=("paper", "consistent"), doc="bond contact-area rule"),
+    "bonds.symmetrisation":      F(str,   "average", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
+
+    "failure.surface":           F(str,   "none", doc='yield surface: "none", "rankine", "mohr_coulomb" or a registered user surface'),
+    "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, doc="tensile strength"),
+    "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, doc="cohesion"),
+    "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
+    "failure.params":            F(FloatDict(), {}, doc="parameters of user yield surfaces"),
+
+    "contact.friction":          F(float, 0.1, min=0, doc="particle-particle Coulomb friction coefficient"),
+    "contact.wall_friction":     F(float, 0.1, min=0, doc="particle-wall Coulomb friction coefficient"),
+    "contact.restitution":       F(float, 0.0, min=0, max=1, doc="coefficient of restitution"),
+    "contact.law":               F(str,   "linear", choices=("linear", "hertz"), doc="unbonded contact law"),
+
+    "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative plate velocity"),
+    "loading.strain":            F(float, 2e-4, min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
+    "loading.hold":              F(float, 10.0, min=0, doc="hold duration in wave transits (elastic scenario)"),
+
+    "stop.drop_fraction":        F(float, 0.5, min=0, max=1, min_exclusive=True, max_exclusive=True, doc="stop when the load drops to this fraction of its peak"),
+    "stop.max_strain":           F(float, 0.01, min=0, min_exclusive=True, doc="stop at this axial strain"),
+    "stop.max_time":             F(float, 1.0, "s", min=0, min_exclusive=True, doc="stop at this simulated time"),
+
+    "solver.time_step":          F(float, 0.0, "s", min=0, doc="time step; 0 = automatic"),
+    "solver.safety_factor":      F(float, 0.2, min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
+    "solver.local_damping":      F(float, 0.0, min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
+    "solver.threads":            F(int,   0, min=0, doc="numba threads; 0 = all cores"),
+    "solver.max_steps":          F(int,   0, min=0, doc="step limit; 0 = unlimited"),
+
+    "output.vtk_frames":         F(int,   20, min=0, doc="number of VTK frames"),
+    "output.history_every":      F(int,   10, min=1, doc="steps between history rows"),
+    "output.plot":               F(bool,  True, doc="write a PNG plot of the curve"),
+    "output.progress":           F(bool,  True, doc="show a progress bar"),
+}
+# fmt: on
+
+
+def tables() -> list[str]:
+    """The table names, in schema order."""
+    out: list[str] = []
+    for key in SCHEMA:
+        t = key.split(".", 1)[0]
+        if t not in out:
+            out.append(t)
+    return out
+
+
+def format_schema() -> str:
+    """A plain-text table of every key (for ``--help`` or the README)."""
+    lines = []
+    for key, f in SCHEMA.items():
+        lines.append(f"{key:28s} {fmt_value(f.default):26s} {f.describe()}. {f.doc}")
+    return "\n".join(lines)

@@ -1,0 +1,130 @@
+"""VTK output for ParaView: particle and bond frames (``.vtu``, via meshio) with ``.pvd`` indexes.
+
+``VtkSeries(out_dir, prefix)`` writes ``prefix_particles_NNNN.vtu`` ("vertex" cells, one per
+particle; ``radius`` plus the given point fields) and ``prefix_bonds_NNNN.vtu`` ("line" cells,
+one per bond; the given cell fields). After each frame it rewrites ``prefix_particles.pvd`` /
+``prefix_bonds.pvd`` (ParaView collections listing each frame's time and file). Every file is
+written atomically.
+
+Field shapes: ``[n]`` (scalar), ``[n, k]`` (vector, e.g. k = 3), ``[n, 3, 3]`` (tensor, written
+flattened as ``[n, 9]`` in row-major order xx, xy, xz, yx, ...). Bool fields are written as
+uint8. A frame with no bonds is a valid VTU file with zero cells (ParaView reads it; meshio
+5.3 cannot read zero-cell files back). In ParaView, show particles with the "Point Gaussian" representation scaled by ``radius``.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from nldem.io.atomic import atomic_path, atomic_write_text
+
+__all__ = ["VtkSeries", "write_pvd"]
+
+
+def _field(name: str, a, n: int, what: str) -> np.ndarray:
+    a = np.asarray(a)
+    if a.shape[:1] != (n,):
+        raise ValueError(f"VTK {what} field {name!r}: expected first dimension {n}, got shape {a.shape}")
+    if a.ndim == 3:
+        a = a.reshape(n, -1)
+    if a.ndim not in (1, 2):
+        raise ValueError(f"VTK {what} field {name!r}: expected shape [n], [n, k] or [n, 3, 3], got {a.shape}")
+    if a.dtype == np.bool_:
+        a = a.astype(np.uint8)
+    elif a.dtype.kind not in "fiu":
+        raise ValueError(f"VTK {what} field {name!r}: numeric dtype required, got {a.dtype}")
+    return np.ascontiguousarray(a)
+
+
+def _points(x) -> np.ndarray:
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.ndim != 2 or x.shape[1] != 3:
+        raise ValueError(f"VTK points: expected shape [n, 3], got {x.shape}")
+    return x
+
+
+def write_pvd(path: str | os.PathLike, entries: list[tuple[float, str]]) -> Path:
+    """Write a ParaView collection listing ``(time, file)`` pairs (files relative to the .pvd)."""
+    lines = [
+        '<?xml version="1.0"?>',
+        '<VTKFile type="Collection" version="0.1" byte_order="LittleEndian">',
+        "  <Collection>",
+    ]
+    for t, f in entries:
+        lines.append(f'    <DataSet timestep="{float(t)!r}" group="" part="0" file={quoteattr(f)}/>')
+    lines += ["  </Collection>", "</VTKFile>", ""]
+    return atomic_write_text(path, "\n".join(lines))
+
+
+class VtkSeries:
+    """A time series of particle and bond frames in ``out_dir``."""
+
+    def __init__(self, out_dir: str | os.PathLike, prefix: str = "nldem", binary: bool = True,
+                 compression: str | None = "zlib"):
+        self.out_dir = Path(out_dir)
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+        self.prefix = prefix
+        self.binary = binary
+        self.compression = compression
+        self.particle_frames: list[tuple[float, str]] = []
+        self.bond_frames: list[tuple[float, str]] = []
+
+    @property
+    def particles_pvd(self) -> Path:
+        return self.out_dir / f"{self.prefix}_particles.pvd"
+
+    @property
+    def bonds_pvd(self) -> Path:
+        return self.out_dir / f"{self.prefix}_bonds.pvd"
+
+    def _write(self, path: Path, mesh, empty: bool = False) -> None:
+        import meshio
+
+        kw = {"binary": self.binary}
+        if self.binary:
+            # an empty zlib block is unreadable for some readers: write empty frames uncompressed
+            kw["compression"] = None if empty else self.compression
+        with atomic_path(path) as tmp:
+            meshio.write(tmp, mesh, file_format="vtu", **kw)
+
+    def write_particles(self, time: float, x, r, point_data: Mapping[str, np.ndarray] | None = None) -> Path:
+        """Write one particle frame; returns its path."""
+        import meshio
+
+        x = _points(x)
+        n = len(x)
+        data = {"radius": _field("radius", np.asarray(r, dtype=np.float64), n, "particle")}
+        for k, v in (point_data or {}).items():
+            data[str(k)] = _field(str(k), v, n, "particle")
+        cells = [("vertex", np.arange(n, dtype=np.int64).reshape(-1, 1))]
+        name = f"{self.prefix}_particles_{len(self.particle_frames):04d}.vtu"
+        path = self.out_dir / name
+        self._write(path, meshio.Mesh(x, cells, point_data=data), empty=(n == 0))
+        self.particle_frames.append((float(time), name))
+        write_pvd(self.particles_pvd, self.particle_frames)
+        return path
+
+    def write_bonds(self, time: float, x, bi, bj, cell_data: Mapping[str, np.ndarray] | None = None) -> Path:
+        """Write one bond frame (points = particle centres, one line per bond); returns its path."""
+        import meshio
+
+        x = _points(x)
+        bi = np.asarray(bi, dtype=np.int64).ravel()
+        bj = np.asarray(bj, dtype=np.int64).ravel()
+        if bi.shape != bj.shape:
+            raise ValueError(f"VTK bonds: bi and bj differ in length ({bi.size} vs {bj.size})")
+        m = bi.size
+        if m and (min(bi.min(), bj.min()) < 0 or max(bi.max(), bj.max()) >= len(x)):
+            raise ValueError("VTK bonds: bond end index out of range")
+        lines = np.stack([bi, bj], axis=1)
+        data = {str(k): [_field(str(k), v, m, "bond")] for k, v in (cell_data or {}).items()}
+        name = f"{self.prefix}_bonds_{len(self.bond_frames):04d}.vtu"
+        path = self.out_dir / name
+        self._write(path, meshio.Mesh(x, [("line", lines)], cell_data=data), empty=(m == 0))
+        self.bond_frames.append((float(time), name))
+        write_pvd(self.bonds_pvd, self.bond_frames)
+        return path

@@ -1,0 +1,81 @@
+"""Material and law parameters, and their packing into float tables for the kernels.
+
+The kernels take one float64 array ``law`` whose slots are named by the constants below, so a
+kernel signature stays short and its dtype fixed (numba caches hit).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+# slots of the law parameter table passed to the bond and contact kernels
+NU = 0            # Poisson's ratio ν
+POISSON_ON = 1    # 1.0: Poisson term of seed Eq. 2 on
+SHEAR_ON = 2      # 1.0: extra shear term of seed Eq. 6 on
+SHEAR_TORQUE = 3  # 1.0: apply the couple of the extra shear force at the contact point
+MOMENTS_ON = 4    # bending/torsion moment coefficient (0 = off)
+MU = 5            # Coulomb friction between spheres
+GAMMA = 6         # viscous damping ratio γ (1 = critical)
+YOUNG = 7         # Young's modulus E [Pa] (contact stiffness of unbonded pairs)
+SHEAR_MOD = 8     # shear modulus G [Pa]
+HERTZ = 9         # 1.0: Hertz–Mindlin law for unbonded contacts, 0.0: linear
+NLAW = 10
+
+
+def damping_ratio(restitution: float) -> float:
+    """Viscous damping ratio γ of a linear spring-dashpot for a coefficient of restitution e.
+
+    γ = −ln e / sqrt(π² + ln² e); e = 0 gives γ = 1 (critical damping).
+    """
+    if restitution <= 0.0:
+        return 1.0
+    if restitution >= 1.0:
+        return 0.0
+    le = math.log(restitution)
+    return -le / math.sqrt(math.pi**2 + le**2)
+
+
+@dataclass
+class Material:
+    """Continuum material: E [Pa], ν [-], ρ [kg/m^3]."""
+
+    young_modulus: float = 40e9
+    poisson_ratio: float = 0.2
+    density: float = 2400.0
+
+    @property
+    def shear_modulus(self) -> float:
+        """G = E / (2(1 + ν)) [Pa]."""
+        return self.young_modulus / (2.0 * (1.0 + self.poisson_ratio))
+
+
+@dataclass
+class LawOptions:
+    """Switches and coefficients of the non-local bond law and of the contacts."""
+
+    poisson_term: bool = True
+    shear_term: bool = True
+    shear_torque: bool = False
+    moment_coefficient: float = 1.0
+    friction: float = 0.1
+    wall_friction: float = 0.1
+    restitution: float = 0.0
+    hertz: bool = False
+    symmetrisation: str = "average"  # or "max_magnitude"
+
+    def table(self, material: Material) -> np.ndarray:
+        """The float64 table read by the kernels (slots above)."""
+        t = np.zeros(NLAW)
+        t[NU] = material.poisson_ratio
+        t[POISSON_ON] = float(self.poisson_term)
+        t[SHEAR_ON] = float(self.shear_term)
+        t[SHEAR_TORQUE] = float(self.shear_torque)
+        t[MOMENTS_ON] = float(self.moment_coefficient)
+        t[MU] = self.friction
+        t[GAMMA] = damping_ratio(self.restitution)
+        t[YOUNG] = material.young_modulus
+        t[SHEAR_MOD] = material.shear_modulus
+        t[HERTZ] = float(self.hertz)
+        return t

@@ -1,0 +1,209 @@
+"""Numba kernels of the packing relaxation (soft-sphere repulsion + FIRE).
+
+Units are normalised by the packer (lengths / reference radius). Pair force on i from j:
+f = (delta / min(r_i, r_j)) * n_ij for an overlap delta = r_i + r_j - d > 0, i.e. the force
+is the relative overlap, so one tolerance controls all overlaps relative to the smaller sphere.
+Each particle gathers its own force from a full (both-direction) CSR Verlet list: no scatter,
+no races, results independent of the thread count. Sums use a fixed chunking (deterministic).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+NCHUNK = 64
+
+
+@njit(parallel=True, cache=True)
+def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
+    """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats."""
+    n = x.shape[0]
+    for i in prange(n):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        om = 0.0
+        osum = 0.0
+        nc = 0
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ri = r[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = xi - x[j, 0]
+            dy = yi - x[j, 1]
+            dz = zi - x[j, 2]
+            s = ri + r[j]
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 < s * s:
+                d = np.sqrt(d2)
+                rm = ri if ri < r[j] else r[j]
+                rel = (s - d) / rm
+                if d > 1e-12 * s:
+                    g = rel / d
+                    fx += g * dx
+                    fy += g * dy
+                    fz += g * dz
+                else:  # coincident centres: deterministic push apart along +-x
+                    fx += rel if i > j else -rel
+                if rel > om:
+                    om = rel
+                osum += rel
+                nc += 1
+        f[i, 0] = fx
+        f[i, 1] = fy
+        f[i, 2] = fz
+        ov_max[i] = om
+        ov_sum[i] = osum
+        n_cont[i] = nc
+
+
+@njit(parallel=True, cache=True)
+def fire_dots(v, f):
+    """(P = sum f.v, sum v.v, sum f.f, max |f|^2) with a fixed chunking (deterministic)."""
+    n = v.shape[0]
+    p = np.zeros(NCHUNK)
+    vv = np.zeros(NCHUNK)
+    ff = np.zeros(NCHUNK)
+    fm = np.zeros(NCHUNK)
+    step = (n + NCHUNK - 1) // NCHUNK
+    for c in prange(NCHUNK):
+        a = c * step
+        b = min(n, a + step)
+        sp = 0.0
+        sv = 0.0
+        sf = 0.0
+        mf = 0.0
+        for i in range(a, b):
+            for k in range(3):
+                sp += f[i, k] * v[i, k]
+                sv += v[i, k] * v[i, k]
+                sf += f[i, k] * f[i, k]
+            q = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2]
+            if q > mf:
+                mf = q
+        p[c] = sp
+        vv[c] = sv
+        ff[c] = sf
+        fm[c] = mf
+    return p.sum(), vv.sum(), ff.sum(), fm.max()
+
+
+@njit(parallel=True, cache=True)
+def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
+    """One FIRE update. reset: v = 0 (after an uphill step); otherwise
+    v = (1 - mix) v + coef f with coef = mix |v| / |f|. Then v += dt f, x += dt v with the step
+    length capped at maxstep. Returns the largest squared displacement from x_ref."""
+    n = x.shape[0]
+    dm = np.zeros(n)
+    for i in prange(n):
+        vx = v[i, 0]
+        vy = v[i, 1]
+        vz = v[i, 2]
+        if reset:
+            vx = 0.0
+            vy = 0.0
+            vz = 0.0
+        else:
+            vx = (1.0 - mix) * vx + coef * f[i, 0]
+            vy = (1.0 - mix) * vy + coef * f[i, 1]
+            vz = (1.0 - mix) * vz + coef * f[i, 2]
+        vx += dt * f[i, 0]
+        vy += dt * f[i, 1]
+        vz += dt * f[i, 2]
+        sx = dt * vx
+        sy = dt * vy
+        sz = dt * vz
+        s2 = sx * sx + sy * sy + sz * sz
+        if s2 > maxstep * maxstep:
+            g = maxstep / np.sqrt(s2)
+            sx *= g
+            sy *= g
+            sz *= g
+            vx *= g
+            vy *= g
+            vz *= g
+        v[i, 0] = vx
+        v[i, 1] = vy
+        v[i, 2] = vz
+        x[i, 0] += sx
+        x[i, 1] += sy
+        x[i, 2] += sz
+        ex = x[i, 0] - x_ref[i, 0]
+        ey = x[i, 1] - x_ref[i, 1]
+        ez = x[i, 2] - x_ref[i, 2]
+        dm[i] = ex * ex + ey * ey + ez * ez
+    return dm.max()
+
+
+@njit(cache=True)
+def chunk_sum(a):
+    """Deterministic sum (fixed chunking) of a 1-D array."""
+    n = a.shape[0]
+    step = (n + NCHUNK - 1) // NCHUNK
+    tot = 0.0
+    for c in range(NCHUNK):
+        s = 0.0
+        for i in range(c * step, min(n, (c + 1) * step)):
+            s += a[i]
+        tot += s
+    return tot
+
+
+@njit(cache=True)
+def rsa_insert(pts, sdf_pts, radii, placed_x, n_placed, lo, hi, cell):
+    """Random sequential addition: radii[n_placed:] are placed, in order, at successive candidate
+    points that are inside (sdf < -r) and overlap no placed sphere. Returns (n_placed, n_used)."""
+    n = radii.shape[0]
+    dims = np.empty(3, dtype=np.int64)
+    for a in range(3):
+        dims[a] = max(1, int(np.floor((hi[a] - lo[a]) / cell)) + 1)
+    ncell = dims[0] * dims[1] * dims[2]
+    head = -np.ones(ncell, dtype=np.int64)
+    nxt = -np.ones(n, dtype=np.int64)
+    for k in range(n_placed):
+        c = _cell(placed_x[k], lo, cell, dims)
+        nxt[k] = head[c]
+        head[c] = k
+    q = 0
+    m = pts.shape[0]
+    k = n_placed
+    while k < n and q < m:
+        rk = radii[k]
+        p = pts[q]
+        if sdf_pts[q] < -rk:
+            ok = True
+            cx = min(max(int(np.floor((p[0] - lo[0]) / cell)), 0), dims[0] - 1)
+            cy = min(max(int(np.floor((p[1] - lo[1]) / cell)), 0), dims[1] - 1)
+            cz = min(max(int(np.floor((p[2] - lo[2]) / cell)), 0), dims[2] - 1)
+            for ax in range(max(cx - 1, 0), min(cx + 2, dims[0])):
+                for ay in range(max(cy - 1, 0), min(cy + 2, dims[1])):
+                    for az in range(max(cz - 1, 0), min(cz + 2, dims[2])):
+                        j = head[(ax * dims[1] + ay) * dims[2] + az]
+                        while j >= 0 and ok:
+                            dx = p[0] - placed_x[j, 0]
+                            dy = p[1] - placed_x[j, 1]
+                            dz = p[2] - placed_x[j, 2]
+                            s = rk + radii[j]
+                            if dx * dx + dy * dy + dz * dz < s * s:
+                                ok = False
+                            j = nxt[j]
+            if ok:
+                placed_x[k, 0] = p[0]
+                placed_x[k, 1] = p[1]
+                placed_x[k, 2] = p[2]
+                c = (cx * dims[1] + cy) * dims[2] + cz
+                nxt[k] = head[c]
+                head[c] = k
+                k += 1
+        q += 1
+    return k, q
+
+
+@njit(cache=True)
+def _cell(p, lo, cell, dims):
+    cx = min(max(int(np.floor((p[0] - lo[0]) / cell)), 0), dims[0] - 1)
+    cy = min(max(int(np.floor((p[1] - lo[1]) / cell)), 0), dims[1] - 1)
+    cz = min(max(int(np.floor((p[2] - lo[2]) / cell)), 0), dims[2] - 1)
+    return (cx * dims[1] + cy) * dims[2] + cz

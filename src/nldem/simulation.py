@@ -1,0 +1,159 @@
+"""The time loop: state + ordered operations.
+
+One step of :meth:`Simulation.step`, in this order (the only place it is written):
+
+1. move the walls (prescribed velocities);
+2. rebuild the unbonded-contact neighbour list when the largest displacement since the last build
+   exceeds half the skin distance;
+3. bond failure: evaluate the yield surface on the bond tensors σ_b = ½(σ_i + σ_j) of the
+   previous step; bonds with f ≥ 0 break (events recorded);
+4. bond kernel: the non-local law with the previous step's tensors (per-bond forces/torques);
+5. contact kernel for unbonded pairs;
+6. gather bond and contact forces, torques and stress moments into particles (CSR, race-free);
+7. wall contacts (added per particle) and the wall reactions;
+8. stress tensor: σ = sym(Σ F⊗l / V), skin particles take an interior tensor;
+9. integrate (symplectic Euler, optional local damping);
+10. observers (history, output) are called by :meth:`run`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .assembly._kernels import finish_stress, gather
+from .bonds._kernels import bond_forces
+from .bonds.build import incidence
+from .integrate._kernels import kinetic_energy, symplectic_euler
+from .state import BondState, ParticleState
+from .walls._kernels import wall_forces
+from .walls.plane import WallSet
+
+
+@dataclass
+class BreakEvents:
+    """Bond break log: step, time [s], bond index, midpoint [m], criterion name."""
+
+    step: list = field(default_factory=list)
+    time: list = field(default_factory=list)
+    bond: list = field(default_factory=list)
+    position: list = field(default_factory=list)
+    criterion: list = field(default_factory=list)
+
+    def add(self, step: int, time: float, bonds: np.ndarray, pos: np.ndarray, name: str) -> None:
+        k = len(bonds)
+        self.step.extend([step] * k)
+        self.time.extend([time] * k)
+        self.bond.extend(bonds.tolist())
+        self.position.extend(pos.tolist())
+        self.criterion.extend([name] * k)
+
+    def __len__(self) -> int:
+        return len(self.bond)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {"step": np.asarray(self.step, dtype=np.int64),
+                "time": np.asarray(self.time, dtype=np.float64),
+                "bond": np.asarray(self.bond, dtype=np.int64),
+                "position": np.asarray(self.position, dtype=np.float64).reshape(-1, 3),
+                "criterion": np.asarray(self.criterion, dtype="U32")}
+
+
+class Simulation:
+    """A bonded specimen between walls, advanced by :meth:`step` (order in the module docstring).
+
+    particles, bonds: the state; walls: a :class:`WallSet`; law: the float table of
+    :meth:`nldem.material.LawOptions.table`; dt: time step [s]; surface: a yield surface from
+    :func:`nldem.failure.get_surface` or None (no failure); local_damping: Cundall α;
+    max_magnitude: symmetrise the tensor by the larger off-diagonal entry instead of the mean.
+    """
+
+    def __init__(self, particles: ParticleState, bonds: BondState, walls: WallSet,
+                 law: np.ndarray, dt: float, surface=None, local_damping: float = 0.0,
+                 max_magnitude: bool = False, contacts=None):
+        self.p = particles
+        self.b = bonds
+        self.walls = walls
+        self.law = np.asarray(law, dtype=np.float64)
+        self.dt = float(dt)
+        self.surface = surface
+        self.local_damping = float(local_damping)
+        self.max_magnitude = bool(max_magnitude)
+        self.contacts = contacts
+        self.step_count = 0
+        self.time = 0.0
+        self.events = BreakEvents()
+        self.bptr, self.bent = incidence(particles.n, bonds.i, bonds.j)
+        nb = bonds.nb
+        self.fdamp = np.zeros((nb, 3))
+        self.branch = 0.5 * (bonds.d0 + particles.r[bonds.i] - particles.r[bonds.j])
+        self.dist = bonds.d0.copy()
+        self.sraw = np.zeros((particles.n, 3, 3))
+        self.work = 0.0  # work done by the walls on the specimen [J]
+        self._last_reactions = np.zeros((len(walls), 3))
+
+    # ------------------------------------------------------------------ one step
+    def step(self) -> None:
+        """Advance one time step (order in the module docstring)."""
+        self.walls.move(self.dt)                                       # 1
+        self.compute_forces()                                          # 2-8
+        p = self.p
+        symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, self.dt,  # 9
+                         self.local_damping)
+        self.step_count += 1
+        self.time += self.dt
+
+    def compute_forces(self) -> None:
+        """Steps 2–8: failure check, bond/contact/wall forces, gather, stress tensor."""
+        p, b, w, dt = self.p, self.b, self.walls, self.dt
+        if self.contacts is not None:                                  # 2
+            self.contacts.update(p)
+        if self.surface is not None:                                   # 3
+            self._check_failure()
+        bond_forces(p.x, p.v, p.w, p.r, p.m, p.sigma, b.i, b.j, b.d0, b.area,   # 4
+                    b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
+                    b.force, self.fdamp, b.torque_i, b.torque_j, self.branch, self.dist,
+                    self.law, dt)
+        gather(self.bptr, self.bent, b.i, b.force, self.fdamp, b.torque_i, b.torque_j,  # 6
+               b.normal, self.branch, self.dist, p.f, p.t, self.sraw, True)
+        if self.contacts is not None:                                  # 5 + 6
+            self.contacts.forces(p, self.law, dt, self.sraw)
+        if len(w):                                                     # 7
+            wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction,
+                        w.history, w.contact_force, p.f, p.t, self.sraw, self.law, dt)
+            reac = w.reactions()
+            self.work -= float(np.sum(reac * w.velocity)) * dt
+            self._last_reactions = reac
+        finish_stress(self.sraw, p.volume, p.stress_source, p.sigma, self.max_magnitude)  # 8
+
+    def _check_failure(self) -> None:
+        from .failure import check_bonds
+
+        b = self.b
+        newly = check_bonds(b.i, b.j, b.intact, self.p.sigma, self.surface)
+        if len(newly):
+            mid = 0.5 * (self.p.x[b.i[newly]] + self.p.x[b.j[newly]])
+            self.events.add(self.step_count, self.time, newly, mid, self.surface.name)
+
+    # ------------------------------------------------------------------ running
+    def run(self, nsteps: int, observer=None, every: int = 1) -> None:
+        """Advance ``nsteps`` steps; call ``observer(sim)`` every ``every`` steps. An observer
+        returning True stops the run early."""
+        for _ in range(int(nsteps)):
+            self.step()
+            if observer is not None and self.step_count % every == 0:
+                if observer(self):
+                    break
+
+    # ------------------------------------------------------------------ measures
+    @property
+    def reactions(self) -> np.ndarray:
+        """Force of the specimen on each wall at the last step [N], ``[nw, 3]``."""
+        return self._last_reactions
+
+    def kinetic_energy(self) -> float:
+        return float(kinetic_energy(self.p.v, self.p.w, self.p.m, self.p.inertia))
+
+    @property
+    def broken_bonds(self) -> int:
+        return int(self.b.nb - np.count_nonzero(self.b.intact))

@@ -1,0 +1,31 @@
+"""Test rigs shared by the test suite and by later laws (MercuryDPM-style single-contact rig)."""
+from __future__ import annotations
+
+import numpy as np
+
+from .bonds.setup import set_stiffness
+from .material import LawOptions, Material
+from .simulation import Simulation
+from .state import BondState, ParticleState
+from .walls.plane import WallSet
+
+
+def bond_pair(radius: float = 1e-3, gap: float = 0.0, area: float | None = None,
+              material: Material | None = None, options: LawOptions | None = None,
+              dt: float = 1e-8, mass: float = 1e-5, direction=(1.0, 0.0, 0.0)) -> Simulation:
+    """Two equal spheres bonded along ``direction`` (particle 0 = i at +d/2, 1 = j at −d/2),
+    stress-free, no walls, undamped unless ``options.restitution`` < 1 says otherwise."""
+    material = material or Material()
+    options = options or LawOptions(restitution=1.0)
+    n = np.asarray(direction, dtype=np.float64)
+    n /= np.linalg.norm(n)
+    d0 = 2.0 * radius + gap
+    x = np.array([0.5 * d0 * n, -0.5 * d0 * n])
+    r = np.full(2, radius)
+    m = np.full(2, mass)
+    parts = ParticleState(x=x, r=r, m=m, inertia=0.4 * m * r**2)
+    a = np.pi * radius**2 if area is None else area
+    bonds = BondState(i=np.array([0]), j=np.array([1]), d0=np.array([d0]), area=np.array([a]))
+    bonds.normal[0] = n
+    set_stiffness(bonds, material)
+    return Simulation(parts, bonds, WallSet([], 2), options.table(material), dt)

@@ -1,0 +1,60 @@
+"""Rigid plane walls moving at a prescribed velocity (DESIGN §1.11)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class PlaneWall:
+    """An infinite rigid plane through ``point`` [m] with unit ``normal`` pointing into the
+    specimen, translating at ``velocity`` [m/s]; Coulomb ``friction`` μ with the spheres."""
+
+    point: np.ndarray
+    normal: np.ndarray
+    velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    friction: float = 0.1
+    name: str = "wall"
+
+    def __post_init__(self) -> None:
+        self.point = np.asarray(self.point, dtype=np.float64).copy()
+        nrm = np.asarray(self.normal, dtype=np.float64)
+        self.normal = nrm / np.linalg.norm(nrm)
+        self.velocity = np.asarray(self.velocity, dtype=np.float64).copy()
+
+
+class WallSet:
+    """Struct-of-arrays view of the walls for the kernels, plus per-contact spring history."""
+
+    def __init__(self, walls: list[PlaneWall], n_particles: int):
+        self.walls = list(walls)
+        nw = len(self.walls)
+        self.point = np.array([w.point for w in self.walls], dtype=np.float64).reshape(nw, 3)
+        self.normal = np.array([w.normal for w in self.walls], dtype=np.float64).reshape(nw, 3)
+        self.velocity = np.array([w.velocity for w in self.walls], dtype=np.float64).reshape(nw, 3)
+        self.friction = np.array([w.friction for w in self.walls], dtype=np.float64)
+        self.history = np.zeros((n_particles, nw, 3))
+        self.contact_force = np.zeros((n_particles, nw, 3))
+        self.displacement = np.zeros((nw, 3))
+
+    def __len__(self) -> int:
+        return len(self.walls)
+
+    def index(self, name: str) -> int:
+        for k, w in enumerate(self.walls):
+            if w.name == name:
+                return k
+        raise KeyError(name)
+
+    def move(self, dt: float) -> None:
+        """Advance every wall by velocity·dt."""
+        self.point += self.velocity * dt
+        self.displacement += self.velocity * dt
+
+    def set_velocity(self, k: int, velocity) -> None:
+        self.velocity[k] = np.asarray(velocity, dtype=np.float64)
+
+    def reactions(self) -> np.ndarray:
+        """Force of the specimen on each wall [N], ``[nw, 3]`` (= −Σ_i force of wall on i)."""
+        return -self.contact_force.sum(axis=0)
