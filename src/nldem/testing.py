@@ -29,3 +29,26 @@ def bond_pair(radius: float = 1e-3, gap: float = 0.0, area: float | None = None,
     bonds.normal[0] = n
     set_stiffness(bonds, material)
     return Simulation(parts, bonds, WallSet([], 2), options.table(material), dt)
+
+
+def fcc_block(nx: int, ny: int, nz: int, radius: float = 1e-3) -> np.ndarray:
+    """Centres of touching spheres of ``radius`` on an FCC lattice, nx×ny×nz cubic cells,
+    cube edge a = 2√2·R, centred on the origin."""
+    a = 2.0 * np.sqrt(2.0) * radius
+    base = np.array([[0, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5], [0, 0.5, 0.5]]) * a
+    g = np.stack(np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij"), -1)
+    pts = (g.reshape(-1, 1, 3) * a + base[None]).reshape(-1, 3)
+    return pts - pts.mean(axis=0)
+
+
+def box_sdf(lo, hi):
+    """Signed distance of an axis-aligned box (negative inside), vectorised."""
+    lo = np.asarray(lo, dtype=np.float64)
+    hi = np.asarray(hi, dtype=np.float64)
+
+    def sdf(p):
+        q = np.maximum(lo - p, p - hi)
+        out = np.linalg.norm(np.maximum(q, 0.0), axis=1)
+        return out + np.minimum(q.max(axis=1), 0.0)
+
+    return sdf

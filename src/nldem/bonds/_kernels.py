@@ -12,7 +12,9 @@ averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
   magnitude, so that the clip does not depend on the choice of t1, t2);
 * bending and torsion moments, incremental: M ← rotate(M) − c_M (k_b Δθ_bend + k_tw Δθ_twist),
   k_b = E I / d0, k_tw = G J / d0, Δθ = (ω_i − ω_j) Δt;
-* viscous damping c = 2γ√(m* k) on the normal and tangential relative velocities.
+* viscous damping c_n = 2γ√(m* k_n) on the normal relative velocity and c_t = 2γ√((2/7)·m* k_t)
+  on the tangential one (2/7·m* is the effective mass of a sphere's contact point in tangential
+  motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²).
 
 A broken bond is a frictional contact: no tension (F_n ≥ 0, zero when δ ≤ 0), Poisson term only in
 compression, |F_t| ≤ μ F_n, no moments, no extra shear force.
@@ -104,7 +106,9 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         lateral = s00 + s11 + s22 - snn  # σ'_t1t1 + σ'_t2t2
         mstar = m[i] * m[j] / (m[i] + m[j])
         cn = 2.0 * gamma * math.sqrt(mstar * kn[b])
-        ct = 2.0 * gamma * math.sqrt(mstar * kt[b])
+        # tangential motion of a contact point of a sphere (I = 0.4 m R²) has the effective
+        # mass (2/7)·m*: the critical tangential damping uses it
+        ct = 2.0 * gamma * math.sqrt(2.0 / 7.0 * mstar * kt[b])
         fxx = 0.0
         fxy = 0.0
         fxz = 0.0

@@ -6,6 +6,7 @@ Built-in surfaces (``failure.surface``): ``"rankine"`` (seed Eq. 8), ``"mohr_cou
 Eq. 9), ``"mohr_coulomb_cutoff"``, ``"drucker_prager"`` and ``"none"`` (never breaks). User
 surfaces: see docs/user_yield_surface.md and :func:`register_surface`.
 """
+from nldem.failure._bounds import SLACK, gershgorin, mean_and_p, s1_s3_bounds
 from nldem.failure.principal import principal_stresses, principal_stresses_tensors
 from nldem.failure.surface import (BOUND_SIG, FN_SIG, FailureParams, YieldSurface,
                                    available_surfaces, get_surface, load_surface_module,
@@ -20,6 +21,7 @@ from nldem.failure.check import (bond_principal_stresses, bond_principal_stresse
 
 __all__ = [
     "principal_stresses", "principal_stresses_tensors",
+    "mean_and_p", "gershgorin", "s1_s3_bounds", "SLACK",
     "YieldSurface", "FailureParams", "register_surface", "unregister_surface", "get_surface",
     "available_surfaces", "load_surface_module", "no_bound", "FN_SIG", "BOUND_SIG",
     "check_bonds", "check_bonds_values", "bond_principal_stresses",

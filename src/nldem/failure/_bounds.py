@@ -13,7 +13,7 @@ from numba import njit
 SLACK = 1e-10
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def mean_and_p(sxx, syy, szz, sxy, syz, sxz):
     """q = trace/3 and p = sqrt(J2/3) (so that the deviator's eigenvalues are 2p cos(.))."""
     q = (sxx + syy + szz) / 3.0
@@ -24,7 +24,7 @@ def mean_and_p(sxx, syy, szz, sxy, syz, sxz):
     return q, math.sqrt(j2 / 3.0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def gershgorin(sxx, syy, szz, sxy, syz, sxz):
     """(upper bound of s1, lower bound of s3) from the Gershgorin discs."""
     axy = abs(sxy)
@@ -38,7 +38,7 @@ def gershgorin(sxx, syy, szz, sxy, syz, sxz):
     return hi, lo
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def s1_s3_bounds(sxx, syy, szz, sxy, syz, sxz):
     """(upper bound of s1, lower bound of s3, stress scale for the slack)."""
     q, p = mean_and_p(sxx, syy, szz, sxy, syz, sxz)

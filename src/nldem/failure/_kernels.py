@@ -19,7 +19,7 @@ _P = types.float64[::1]
 _U1 = types.uint8[::1]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def bond_tensor(sigma, i, j):
     """Symmetric part of the bond tensor sigma_b = (sigma_i + sigma_j)/2 (seed Eq. 5), as the six
     components (sxx, syy, szz, sxy, syz, sxz)."""
@@ -33,7 +33,7 @@ def bond_tensor(sigma, i, j):
 
 
 @njit(types.void(_I1, _I1, _I1, _F3, _P, FN_TYPE, BOUND_TYPE, _U1),
-      cache=True, parallel=True)
+      cache=True, parallel=True, error_model="numpy")
 def check_kernel(bi, bj, intact, sigma, params, fn, bound, flag):
     """flag[b] = 1 where intact bond b reaches f >= 0, else 0. Bonds with bound < 0 skip the
     eigenvalues."""
@@ -50,7 +50,7 @@ def check_kernel(bi, bj, intact, sigma, params, fn, bound, flag):
 
 
 @njit(types.void(_I1, _I1, _I1, _F3, _P, FN_TYPE, types.float64[::1]), cache=True,
-      parallel=True)
+      parallel=True, error_model="numpy")
 def values_kernel(bi, bj, intact, sigma, params, fn, out):
     """out[b] = f of bond b (NaN for broken bonds); no bound shortcut."""
     for b in prange(bi.shape[0]):
@@ -62,7 +62,7 @@ def values_kernel(bi, bj, intact, sigma, params, fn, out):
         out[b] = fn(s1, s2, s3, params)
 
 
-@njit(types.void(_I1, _I1, _F3, types.float64[:, ::1]), cache=True, parallel=True)
+@njit(types.void(_I1, _I1, _F3, types.float64[:, ::1]), cache=True, parallel=True, error_model="numpy")
 def bond_principal_kernel(bi, bj, sigma, out):
     """out[b] = (s1, s2, s3) of the bond tensor of every bond."""
     for b in prange(bi.shape[0]):

@@ -22,14 +22,14 @@ from nldem.failure.surface import YieldSurface, register_surface
 _SQRT3 = math.sqrt(3.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drucker_prager_f(s1, s2, s3, p):
     i1 = s1 + s2 + s3
     j2 = ((s1 - s2) ** 2 + (s2 - s3) ** 2 + (s3 - s1) ** 2) / 6.0
     return p[0] * i1 + math.sqrt(j2) - p[1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def drucker_prager_bound(sxx, syy, szz, sxy, syz, sxz, p):
     q, pp = mean_and_p(sxx, syy, szz, sxy, syz, sxz)
     # sqrt(J2) = sqrt(3) p

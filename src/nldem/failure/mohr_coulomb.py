@@ -26,12 +26,12 @@ from nldem.failure._bounds import SLACK, gershgorin, mean_and_p
 from nldem.failure.surface import YieldSurface, register_surface
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _mc(s1, s3, sphi, cphi, c):
     return (s1 - s3) + (s1 + s3) * sphi - 2.0 * c * cphi
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _mc_bound(sxx, syy, szz, sxy, syz, sxz, sphi, cphi, c, k):
     q, p = mean_and_p(sxx, syy, szz, sxy, syz, sxz)
     hi, lo = gershgorin(sxx, syy, szz, sxy, syz, sxz)
@@ -43,23 +43,23 @@ def _mc_bound(sxx, syy, szz, sxy, syz, sxz, sphi, cphi, c, k):
     return min(b_inv, b_ger) - 2.0 * c * cphi + SLACK * 4.0 * (scale + c), hi, scale
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mohr_coulomb_f(s1, s2, s3, p):
     return _mc(s1, s3, p[0], p[1], p[2])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mohr_coulomb_bound(sxx, syy, szz, sxy, syz, sxz, p):
     b, hi, scale = _mc_bound(sxx, syy, szz, sxy, syz, sxz, p[0], p[1], p[2], p[3])
     return b
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mohr_coulomb_cutoff_f(s1, s2, s3, p):
     return max(_mc(s1, s3, p[0], p[1], p[2]), s1 - p[4])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mohr_coulomb_cutoff_bound(sxx, syy, szz, sxy, syz, sxz, p):
     b, hi, scale = _mc_bound(sxx, syy, szz, sxy, syz, sxz, p[0], p[1], p[2], p[3])
     return max(b, hi - p[4] + SLACK * (scale + abs(p[4])))

@@ -28,7 +28,7 @@ from numba import njit, prange
 _TWO_PI_3 = 2.0 * math.pi / 3.0
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def principal_stresses(sxx, syy, szz, sxy, syz, sxz):
     """Principal values (s1 >= s2 >= s3) of the symmetric tensor
     [[sxx, sxy, sxz], [sxy, syy, syz], [sxz, syz, szz]]. Scalar, numba-jitted."""
@@ -37,19 +37,24 @@ def principal_stresses(sxx, syy, szz, sxy, syz, sxz):
         return math.nan, math.nan, math.nan
     if m == 0.0:
         return 0.0, 0.0, 0.0
-    a11 = sxx / m
-    a22 = syy / m
-    a33 = szz / m
-    a12 = sxy / m
-    a23 = syz / m
-    a13 = sxz / m
+    if 1e-100 < m < 1e100:  # squares can neither overflow nor underflow: no scaling
+        m = 1.0
+        a11, a22, a33, a12, a23, a13 = sxx, syy, szz, sxy, syz, sxz
+    else:
+        a11 = sxx / m
+        a22 = syy / m
+        a33 = szz / m
+        a12 = sxy / m
+        a23 = syz / m
+        a13 = sxz / m
     q = (a11 + a22 + a33) / 3.0
     b11 = a11 - q
     b22 = a22 - q
     b33 = a33 - q
     off = a12 * a12 + a23 * a23 + a13 * a13
     j2 = 0.5 * (b11 * b11 + b22 * b22 + b33 * b33) + off
-    if j2 < 1e-40:  # isotropic to ~1e-20 of the tensor's scale
+    if j2 <= 1e-28 * (q * q + off + a11 * a11 + a22 * a22 + a33 * a33):
+        # isotropic to ~1e-14 of the tensor's scale (below that the deviator is rounding noise)
         s = q * m
         return s, s, s
     p = math.sqrt(j2 / 3.0)
@@ -100,6 +105,11 @@ def principal_stresses(sxx, syy, szz, sxy, syz, sxz):
         vx, vy, vz, nn = x2, y2, z2, n2
     else:
         vx, vy, vz, nn = x3, y3, z3, n3
+    if not nn > 1e-6:  # cannot happen for a well-separated lam; plain formula as a fallback
+        sp = p * m
+        q *= m
+        return (q + sp * 2.0 * math.cos(theta), q + sp * 2.0 * math.cos(theta - _TWO_PI_3),
+                q + sp * 2.0 * math.cos(theta + _TWO_PI_3))
     inv = 1.0 / math.sqrt(nn)
     vx *= inv
     vy *= inv
@@ -125,7 +135,8 @@ def principal_stresses(sxx, syy, szz, sxy, syz, sxz):
     d22 = wx * bwx + wy * bwy + wz * bwz
     d12 = 0.5 * ((ux * bwx + uy * bwy + uz * bwz) + (wx * bux + wy * buy + wz * buz))
     mean = 0.5 * (d11 + d22)
-    rad = math.hypot(0.5 * (d11 - d22), d12)
+    hd = 0.5 * (d11 - d22)
+    rad = math.sqrt(hd * hd + d12 * d12)  # entries are O(1): no overflow
     hi = mean + rad
     lo = mean - rad
     if largest_first:
@@ -141,7 +152,7 @@ def principal_stresses(sxx, syy, szz, sxy, syz, sxz):
     return q + e1 * sp, q + e2 * sp, q + e3 * sp
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def principal_stresses_tensors(sigma):
     """Principal stresses of every tensor of ``sigma[n, 3, 3]`` (symmetric part) -> ``[n, 3]``,
     descending per row."""

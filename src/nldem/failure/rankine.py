@@ -9,12 +9,12 @@ from nldem.failure._bounds import SLACK, s1_s3_bounds
 from nldem.failure.surface import YieldSurface, register_surface
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rankine_f(s1, s2, s3, p):
     return s1 - p[0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rankine_bound(sxx, syy, szz, sxy, syz, sxz, p):
     hi, lo, scale = s1_s3_bounds(sxx, syy, szz, sxy, syz, sxz)
     return hi - p[0] + SLACK * (scale + abs(p[0]))

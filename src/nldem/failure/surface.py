@@ -43,19 +43,19 @@ FN_TYPE = types.FunctionType(FN_SIG)
 BOUND_TYPE = types.FunctionType(BOUND_SIG)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def no_bound(sxx, syy, szz, sxy, syz, sxz, params):
     """Default bound: +inf, i.e. always compute the principal stresses and f."""
     return math.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def never_breaks(s1, s2, s3, params):
     """Yield function of the "none" surface: -inf, bonds never break."""
     return -math.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def never_breaks_bound(sxx, syy, szz, sxy, syz, sxz, params):
     return -math.inf
 
@@ -64,7 +64,7 @@ def _as_dispatcher(func, what: str):
     if isinstance(func, CPUDispatcher):
         return func
     if callable(func):
-        return njit(func)
+        return njit(error_model="numpy")(func)
     raise TypeError(f"YieldSurface {what} must be a numba @njit function (or a plain Python "
                     f"function, which is then jitted), got {func!r}")
 

@@ -245,6 +245,7 @@ SCHEMA: dict[str, Field] = {
     "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, doc="cohesion"),
     "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
     "failure.params":            F(FloatDict(), {}, doc="parameters of user yield surfaces"),
+    "failure.module":            F(str,   "", doc='a .py file or module that registers user yield surfaces; "" = none'),
 
     "contact.friction":          F(float, 0.1, min=0, doc="particle-particle Coulomb friction coefficient"),
     "contact.wall_friction":     F(float, 0.1, min=0, doc="particle-wall Coulomb friction coefficient"),

@@ -207,3 +207,79 @@ def _cell(p, lo, cell, dims):
     cy = min(max(int(np.floor((p[1] - lo[1]) / cell)), 0), dims[1] - 1)
     cz = min(max(int(np.floor((p[2] - lo[2]) / cell)), 0), dims[2] - 1)
     return (cx * dims[1] + cy) * dims[2] + cz
+
+
+@njit(parallel=True, cache=True)
+def count_close(x, r, start, nbr, gap_max):
+    """Per particle: number of Verlet neighbours with gap d - r_i - r_j <= gap_max."""
+    n = x.shape[0]
+    z = np.zeros(n, dtype=np.int64)
+    for i in prange(n):
+        c = 0
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            if np.sqrt(dx * dx + dy * dy + dz * dz) - r[i] - r[j] <= gap_max:
+                c += 1
+        z[i] = c
+    return z
+
+
+@njit(cache=True)
+def floater_pairs(x, r, start, nbr, z, gap_max, need):
+    """For each particle with z < need close neighbours: pairs (i, j) to its (need - z) nearest
+    (by gap) Verlet neighbours that are farther than gap_max. Serial, deterministic."""
+    n = x.shape[0]
+    m = 0
+    for i in range(n):
+        if z[i] < need:
+            m += need - z[i]
+    pi = np.empty(m, dtype=np.int64)
+    pj = np.empty(m, dtype=np.int64)
+    q = 0
+    for i in range(n):
+        if z[i] >= need:
+            continue
+        a = start[i]
+        b = start[i + 1]
+        gaps = np.empty(b - a)
+        for k in range(a, b):
+            j = nbr[k]
+            dx = x[i, 0] - x[j, 0]
+            dy = x[i, 1] - x[j, 1]
+            dz = x[i, 2] - x[j, 2]
+            g = np.sqrt(dx * dx + dy * dy + dz * dz) - r[i] - r[j]
+            gaps[k - a] = g if g > gap_max else np.inf
+        order = np.argsort(gaps, kind="mergesort")
+        for t in range(min(need - z[i], b - a)):
+            if gaps[order[t]] == np.inf:
+                break
+            pi[q] = i
+            pj[q] = nbr[a + order[t]]
+            q += 1
+    return pi[:q], pj[:q]
+
+
+@njit(cache=True)
+def add_attraction(x, r, pi, pj, f, gap_target):
+    """Pull pairs (pi, pj) together while their gap exceeds gap_target:
+    force (gap - gap_target) / min(r) along the pair, equal and opposite (serial scatter)."""
+    for k in range(pi.shape[0]):
+        i = pi[k]
+        j = pj[k]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        dz = x[j, 2] - x[i, 2]
+        d = np.sqrt(dx * dx + dy * dy + dz * dz)
+        g = d - r[i] - r[j]
+        if g > gap_target and d > 0.0:
+            rm = r[i] if r[i] < r[j] else r[j]
+            c = (g - gap_target) / rm / d
+            f[i, 0] += c * dx
+            f[i, 1] += c * dy
+            f[i, 2] += c * dz
+            f[j, 0] -= c * dx
+            f[j, 1] -= c * dy
+            f[j, 2] -= c * dz

@@ -65,7 +65,7 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, ftw, fw, f, t, sraw, law, dt):
             ty -= tn * ny + kt * dvty * dt
             tz -= tn * nz + kt * dvtz * dt
             cn = 2.0 * gamma * math.sqrt(m[i] * kn)
-            ct = 2.0 * gamma * math.sqrt(m[i] * kt)
+            ct = 2.0 * gamma * math.sqrt(2.0 / 7.0 * m[i] * kt)  # tangential effective mass 2m/7
             tmag = math.sqrt(tx * tx + ty * ty + tz * tz)
             tmax = wmu[k] * fn
             if tmag > tmax:

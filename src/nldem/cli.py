@@ -1,0 +1,61 @@
+"""Command line: ``nldem run``, ``nldem pack`` (thin: parse → scenario → run → report)."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .errors import NldemError
+
+
+def _run(args) -> int:
+    from .scenarios.runner import run
+
+    summary = run(args.scenario, args.set, out_dir=args.out, quiet=args.quiet,
+                  overwrite=args.overwrite)
+    if not args.quiet:
+        keys = [k for k in ("scenario", "particles", "bonds", "steps", "young_modulus",
+                            "poisson_ratio", "peak_stress", "peak_force", "broken_bonds",
+                            "particle_steps_per_s", "wall_time_s") if k in summary]
+        for k in keys:
+            v = summary[k]
+            print(f"{k:22s} {v:.6g}" if isinstance(v, float) else f"{k:22s} {v}")
+        print(f"outputs in {args.out}: summary.json, history.csv, "
+              f"{summary['scenario']}.png, {summary['scenario']}_particles.pvd (ParaView)")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="nldem", description="Non-local bonded DEM for concrete and rock")
+    sub = ap.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scenario (elastic, ucs, bts, shear, or a TOML file)")
+    r.add_argument("scenario")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key (dotted path), repeatable")
+    r.add_argument("--out", default="nldem-run", help="output directory")
+    r.add_argument("--quiet", action="store_true", help="no progress bar or report")
+    r.add_argument("--overwrite", action="store_true", help="allow a non-empty output directory")
+    r.set_defaults(func=_run)
+    try:
+        from .packing.cli import register
+    except ImportError:  # pragma: no cover
+        register = None
+    if register is not None:
+        register(sub)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except NldemError as exc:
+        print(f"nldem: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("nldem: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

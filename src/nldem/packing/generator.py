@@ -1,0 +1,416 @@
+"""Dense random sphere packings inside an SDF shape.
+
+Method (a pressure-controlled soft-sphere compression, in the spirit of the jamming protocols of
+O'Hern et al., PRE 68, 011306 (2003), with FIRE minimisation, Bitzek et al., PRL 97, 170201 (2006)):
+
+1. Radii are drawn from the distribution (sorted descending) and placed by random sequential
+   addition (no overlaps) at a low solid fraction (~0.30) inside the shape.
+2. Growth: all radii are scaled by s; each FIRE step s is multiplied by (1 + g), with g driven
+   by the mean relative contact overlap P: g = rate * clip(1 - P/P_target, -1, 1). The
+   boundary is a hard constraint: after each step every sphere with sdf(x) > -r is projected
+   back along the sdf gradient to sdf(x) = -r (and its outward velocity removed), so spheres
+   that end on a flat face are tangent to it (flat, ground-like faces).
+3. At the end the packing is minimised at fixed s (FIRE), then (when the radii are free, i.e.
+   r_min / r_max not given) all radii are shrunk by the smallest factor that guarantees
+   max overlap / smaller radius <= max_overlap (shrinking every radius by eps reduces each
+   relative overlap by at least 2 eps, purely geometrically).
+
+Pair force f = delta / min(r_i, r_j) (relative overlap), frictionless; unit masses; lengths in
+units of the reference mean radius. Everything is deterministic for a seed (fixed reduction order,
+thread-count independent).
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..errors import PackingError
+from ..neighbors import neighbour_list
+from . import _kernels as K
+from .shapes import Shape
+
+PHI_GUESS = 0.62  # solid fraction used to derive radii from the count when none are given
+PHI_INSERT = 0.30  # solid fraction of the random sequential addition
+ALGORITHM_VERSION = 1  # bump when the algorithm changes (invalidates cached packings)
+
+
+def _sample_radii(rng, count, distribution, radius_ratio, r_min, r_max, table):
+    """Base radii (absolute when `absolute` is True, else relative, to be scaled)."""
+    if table is not None:
+        try:
+            tab = np.asarray(table, dtype=np.float64).reshape(-1, 2)
+        except Exception as exc:  # noqa: BLE001
+            raise PackingError(f"table must be [(radius, fraction), ...], got {table!r}") from exc
+        if len(tab) == 0 or np.any(~np.isfinite(tab)) or np.any(tab[:, 0] <= 0) or np.any(tab[:, 1] < 0) \
+                or tab[:, 1].sum() <= 0:
+            raise PackingError(f"table radii must be > 0 and fractions >= 0 (sum > 0), got {table!r}")
+        frac = tab[:, 1] / tab[:, 1].sum()
+        exact = frac * count
+        cnt = np.floor(exact).astype(np.int64)
+        rest = count - cnt.sum()
+        order = np.argsort(-(exact - cnt), kind="stable")
+        cnt[order[:rest]] += 1
+        return np.repeat(tab[:, 0], cnt), True
+    absolute = r_min is not None or r_max is not None
+    lo, hi = 1.0, float(radius_ratio)
+    if absolute:
+        if r_min is None:
+            r_min = r_max / radius_ratio
+        if r_max is None:
+            r_max = r_min * radius_ratio
+        lo, hi = float(r_min), float(r_max)
+    if distribution == "uniform":
+        b = rng.uniform(lo, hi, count) if hi > lo else np.full(count, lo)
+    else:  # lognormal, truncated to [lo, hi]: median sqrt(lo hi), sigma ln(hi/lo)/4
+        if hi == lo:
+            b = np.full(count, lo)
+        else:
+            mu, sig = 0.5 * math.log(lo * hi), math.log(hi / lo) / 4.0
+            b = np.empty(0)
+            while len(b) < count:
+                s = rng.lognormal(mu, sig, 2 * count)
+                b = np.concatenate([b, s[(s >= lo) & (s <= hi)]])
+            b = b[:count]
+    return b, absolute
+
+
+def _check_inputs(shape, count, seed, radius_ratio, distribution, table, r_min, r_max, max_overlap):
+    if not isinstance(shape, Shape):
+        raise PackingError(f"shape must be a Shape (see make_shape), got {type(shape).__name__}")
+    if isinstance(count, bool) or not isinstance(count, (int, np.integer)):
+        raise PackingError(f"count must be an integer, got {count!r}")
+    if count < 2:
+        raise PackingError(f"count must be >= 2, got {count}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise PackingError(f"seed must be a non-negative integer, got {seed!r}")
+    if not (isinstance(radius_ratio, (int, float)) and math.isfinite(radius_ratio) and radius_ratio >= 1.0):
+        raise PackingError(f"radius_ratio must be >= 1, got {radius_ratio!r}")
+    if distribution not in ("uniform", "lognormal"):
+        raise PackingError(f"distribution must be 'uniform' or 'lognormal', got {distribution!r}")
+    for name, v in (("r_min", r_min), ("r_max", r_max)):
+        if v is not None and not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise PackingError(f"{name} must be > 0, got {v!r}")
+    if r_min is not None and r_max is not None and r_min > r_max:
+        raise PackingError(f"r_min must be <= r_max, got r_min={r_min} > r_max={r_max}")
+    if not (0.0 < max_overlap < 0.5):
+        raise PackingError(f"max_overlap must be in (0, 0.5), got {max_overlap!r}")
+
+
+class _Walls:
+    """Hard boundary: projection of spheres back inside the (normalised) SDF."""
+
+    def __init__(self, shape, L):
+        self.shape = shape
+        self.L = L
+
+    def sdf(self, p):
+        return self.shape.sdf(p * self.L) / self.L
+
+    def grad(self, p, h=1e-4):
+        g = np.empty_like(p)
+        for a in range(3):
+            e = np.zeros(3)
+            e[a] = h
+            g[:, a] = (self.sdf(p + e) - self.sdf(p - e)) / (2 * h)
+        nrm = np.linalg.norm(g, axis=1)
+        bad = nrm < 1e-12
+        nrm[bad] = 1.0
+        g /= nrm[:, None]
+        g[bad] = 0.0
+        return g
+
+    def project(self, x, v, r, cand, iters=4):
+        """Project spheres cand with sdf > -r onto sdf = -r; remove outward velocity."""
+        if len(cand) == 0:
+            return 0
+        idx = cand
+        total = 0
+        for _ in range(iters):
+            p = x[idx]
+            d = self.sdf(p)
+            viol = d > -r[idx]
+            if not viol.any():
+                break
+            idx = idx[viol]
+            p = p[viol]
+            g = self.grad(p)
+            x[idx] = p - (d[viol] + r[idx])[:, None] * g
+            vn = np.einsum("ij,ij->i", v[idx], g)
+            v[idx] -= np.maximum(vn, 0.0)[:, None] * g
+            total += len(idx)
+        return total
+
+
+class _Relax:
+    """State of the relaxation: positions, base radii, scale s, FIRE variables, Verlet list."""
+
+    def __init__(self, x, bn, s, walls, skin):
+        n = len(bn)
+        self.x, self.bn, self.s, self.walls, self.skin = x, bn, s, walls, skin
+        self.v = np.zeros_like(x)
+        self.f = np.zeros_like(x)
+        self.ov_max = np.zeros(n)
+        self.ov_sum = np.zeros(n)
+        self.n_cont = np.zeros(n, dtype=np.int64)
+        self.dt_max, self.dt, self.alpha0 = 0.25, 0.05, 0.1
+        self.alpha, self.n_pos = self.alpha0, 0
+        self.bmax = float(bn.max())
+        self.verbose = False
+        self.step = 0
+        self.n_rebuild = 0
+        self.P = 0.0
+        self.x_ref = x.copy()
+        self.pins = []  # [(idx, normal, offset)]: spheres held tangent to a flat face
+        self.attract = None  # (pi, pj, gap_target): floater pairs pulled together
+        self._rebuild()
+
+    def _rebuild(self):
+        r = self.bn * self.s
+        self.start, self.nbr = neighbour_list(self.x, r, self.skin, half=False)
+        d = self.walls.sdf(self.x)
+        self.cand = np.nonzero(d > -(r + self.skin))[0]
+        self.x_ref[:] = self.x
+        self.s_ref = self.s
+        self.n_rebuild += 1
+
+    def forces(self):
+        K.pair_forces(self.x, self.bn * self.s, self.start, self.nbr, self.f, self.ov_max, self.ov_sum, self.n_cont)
+        nc = int(self.n_cont.sum())
+        self.P = K.chunk_sum(self.ov_sum) / nc if nc else 0.0
+        if self.attract is not None:
+            K.add_attraction(self.x, self.bn * self.s, self.attract[0], self.attract[1], self.f, self.attract[2])
+        return K.fire_dots(self.v, self.f)
+
+    def move(self, pw, vv, ff):
+        x, v = self.x, self.v
+        if pw > 0.0:
+            coef = self.alpha * math.sqrt(vv / ff) if ff > 0 else 0.0
+            mix, reset = self.alpha, False
+            self.n_pos += 1
+            if self.n_pos > 5:
+                self.dt = min(self.dt * 1.1, self.dt_max)
+                self.alpha *= 0.99
+        else:
+            mix, coef, reset = 0.0, 0.0, True
+            x -= 0.5 * self.dt * v  # FIRE 2.0: undo half of the uphill step
+            self.dt = max(self.dt * 0.5, 1e-3)
+            self.alpha = self.alpha0
+            self.n_pos = 0
+        dm2 = K.fire_move(x, v, self.f, self.x_ref, self.dt, mix, coef, reset, 0.1)
+        r = self.bn * self.s
+        self.walls.project(x, v, r, self.cand)
+        for idx, nrm, c in self.pins:
+            self.pin(idx, nrm, c, r)
+        self.step += 1
+        if 2.0 * math.sqrt(dm2) + 2.0 * (self.s - self.s_ref) * self.bmax > self.skin:
+            self._rebuild()
+
+    def pin(self, idx, nrm, c, r):
+        x, v = self.x, self.v
+        x[idx] += (c - r[idx] - x[idx] @ nrm)[:, None] * nrm
+        v[idx] -= (v[idx] @ nrm)[:, None] * nrm
+
+    def finish(self, faces, gap_max, n_steps, face_depth=0.5, bmax=None, every=25, grow=1.01):
+        """Floater inflation + face pinning. Every `every` steps: spheres with < 4 neighbours
+        within gap_max grow by `grow` (up to radius bmax); spheres whose top is within face_depth r
+        of a flat face are pinned tangent to it. FIRE in between. Returns the inflated count."""
+        inflated = np.zeros(len(self.bn), dtype=bool)
+        bmax = self.bmax if bmax is None else bmax
+        end = self.step + n_steps
+        while self.step < end:
+            if (end - self.step) % every == 0:
+                r = self.bn * self.s
+                z = K.count_close(self.x, r, self.start, self.nbr, gap_max)
+                fl = (z < 4) & (self.bn * grow <= bmax)
+                if grow > 1.0:
+                    self.bn[fl] *= grow
+                inflated |= z < 4
+                pi, pj = K.floater_pairs(self.x, r, self.start, self.nbr, z, gap_max, 4)
+                self.attract = (pi, pj, 0.5 * gap_max)
+                if self.verbose:
+                    print(f"finish step {self.step}: floaters {int((z < 4).sum())} maxov {self.ov_max.max():.4f} "
+                          f"pins {[len(p[0]) for p in self.pins]}")
+                self.pins = []
+                for nrm, c in faces:
+                    t = self.x @ nrm + r
+                    idx = np.nonzero(c - t <= face_depth * r)[0]
+                    self.pins.append((idx, nrm, c))
+            pw, vv, ff, _ = self.forces()
+            self.move(pw, vv, ff)
+        self.attract = None
+        return int(inflated.sum())
+
+    def grow(self, rate, target, s_cap, max_steps):
+        """Scale radii by (1 + g) per step, g = rate clip(1 - P/target, -1, 1), until P has stayed
+        within 30% of target for 50 steps (or s reached s_cap with P <= target)."""
+        settle = 0
+        while self.step < max_steps:
+            pw, vv, ff, _ = self.forces()
+            g = rate * min(1.0, max(-1.0, 1.0 - self.P / target))
+            s_new = self.s * (1.0 + g)
+            if s_cap is not None:
+                s_new = min(s_new, s_cap)
+                ok = s_new >= s_cap and self.P <= target
+            else:
+                ok = abs(self.P / target - 1.0) < 0.3
+            settle = settle + 1 if ok else 0
+            self.s = s_new
+            if settle > 50:
+                return
+            self.move(pw, vv, ff)
+
+    def minimise(self, target, max_steps, absolute):
+        """FIRE at fixed radii. Returns 'converged' (max force < 1e-3 target), 'unjammed'
+        (mean overlap fell below 0.3 target: room to grow), or 'budget'."""
+        n0 = self.step
+        while self.step < max_steps:
+            pw, vv, ff, fm2 = self.forces()
+            if math.sqrt(fm2) < 1e-3 * target:
+                return "converged"
+            if not absolute and self.P < 0.3 * target and self.step - n0 > 20:
+                return "unjammed"
+            self.move(pw, vv, ff)
+        return "budget"
+
+
+def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=None, r_min=None,
+         r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000, finish_grow=1.0,
+         verbose=False):
+    """Dense random packing of `count` spheres inside `shape`; returns a Packing.
+
+    Radii: `distribution` "uniform" (in radius) or "lognormal" (truncated, median sqrt(r_min r_max),
+    sigma ln(r_max/r_min)/4) between r_min and r_max, or `table` = [(radius, number_fraction), ...].
+    With r_min / r_max / table given the radii are absolute (the solid fraction follows from the
+    count; a count that cannot fit raises PackingError). Without them the radii have
+    r_max/r_min = radius_ratio and a free scale: first guessed from the count at solid fraction
+    0.62, then set by compressing to jamming at a mean contact overlap `target_overlap` (relative
+    to the smaller radius) and shrinking so that the largest overlap is <= max_overlap.
+    """
+    from .packing import Packing
+    from .quality import quality_report
+
+    t0 = time.perf_counter()
+    _check_inputs(shape, count, seed, radius_ratio, distribution, table, r_min, r_max, max_overlap)
+    count = int(count)
+    rng = np.random.default_rng(int(seed))
+    b, absolute = _sample_radii(rng, count, distribution, float(radius_ratio), r_min, r_max, table)
+    vol_b = 4.0 / 3.0 * math.pi * float(np.sum(b ** 3))
+    lo, hi = shape.bounds
+    if absolute:
+        phi_req = vol_b / shape.volume
+        if phi_req > 0.70:
+            raise PackingError(f"count={count} cannot fit: these radii need solid fraction {phi_req:.3f} "
+                               f"of shape {shape.name!r} (at most ~0.65 is possible)")
+        rmax_abs = float(b.max())
+        if 2.0 * rmax_abs >= float(np.min(hi - lo)):
+            raise PackingError(f"r_max={rmax_abs} is too large for shape {shape.name!r}")
+        L = float(np.mean(b))
+        s_target = 1.0
+    else:
+        scale = (PHI_GUESS * shape.volume / vol_b) ** (1.0 / 3.0)
+        b = b * scale
+        L = float(np.mean(b))
+        s_target = math.inf
+        if 2.0 * float(b.max()) >= float(np.min(hi - lo)) / 2.0:
+            raise PackingError(f"count={count} is too small for shape {shape.name!r}: spheres would span the shape")
+    bn = np.sort(b / L)[::-1].copy()  # normalised base radii, largest first (RSA order)
+    walls = _Walls(shape, L)
+    lo_n, hi_n = lo / L, hi / L
+
+    # 1. random sequential addition at low density
+    phi_b = 4.0 / 3.0 * math.pi * float(np.sum(bn ** 3)) / (shape.volume / L ** 3)
+    s = min(1.0, (PHI_INSERT / phi_b) ** (1.0 / 3.0))
+    r0 = bn * s
+    x = np.zeros((count, 3))
+    placed, tries = 0, 0
+    cell = 2.0 * float(r0.max())
+    while placed < count and tries < 200 * count:
+        m = max(4 * (count - placed), 1024)
+        pts = lo_n + rng.random((m, 3)) * (hi_n - lo_n)
+        d = walls.sdf(pts)
+        placed, used = K.rsa_insert(pts, d, r0, x, placed, lo_n, hi_n, cell)
+        tries += m
+    if placed < count:  # fall back: remaining spheres anywhere inside, overlaps resolved below
+        while placed < count:
+            pts = lo_n + rng.random((4 * (count - placed) + 64, 3)) * (hi_n - lo_n)
+            ok = pts[walls.sdf(pts) < -r0[placed:].max()]
+            k = min(len(ok), count - placed)
+            x[placed:placed + k] = ok[:k]
+            placed += k
+    # spatial ordering for memory locality (deterministic)
+    ce = 2.0 * float(bn.max())
+    key = np.floor((x - lo_n) / ce).astype(np.int64)
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
+    x = np.ascontiguousarray(x[order])
+    bn = np.ascontiguousarray(bn[order])
+
+    # 2. cycles of growth (pressure-controlled) and FIRE minimisation, hard walls
+    st = _Relax(x, bn, s, walls, skin=0.4)
+    st.verbose = verbose
+    if max_steps is None:
+        max_steps = 4000
+    rate = 2e-3
+    jammed = False
+    for cycle in range(12):
+        if st.step >= max_steps:
+            break
+        st.grow(rate, target_overlap, None if not absolute else s_target, max_steps)
+        res = st.minimise(target_overlap, max_steps, absolute)
+        if verbose:
+            print(f"cycle {cycle} step {st.step} s {st.s:.5f} P {st.P:.5f} maxov {st.ov_max.max():.4f} {res}")
+        if absolute and st.s >= s_target and res != "unjammed":
+            jammed = True
+            break
+        if res in ("converged", "budget") and st.P >= 0.3 * target_overlap:
+            jammed = True
+            break
+        rate *= 0.5
+    # 3. finishing: inflate floaters (< 4 neighbours within the bond gap), pin face layers
+    faces = [(np.asarray(nrm, dtype=np.float64), float(c) / L) for nrm, c in shape.faces]
+    gap_bond = 2 * 0.05 * float(np.mean(st.bn)) * st.s
+    cap = float(st.bn.max()) if not absolute else float(st.bn.max())
+    n_inflated = st.finish(faces, gap_bond, finish_steps, bmax=cap, grow=finish_grow)
+    st.minimise(target_overlap, st.step + finish_steps // 2, True)
+    x, s, step, n_rebuild, P = st.x, st.s, st.step, st.n_rebuild, st.P
+    bn = st.bn
+    f, ov_max, ov_sum, n_cont = st.f, st.ov_max, st.ov_sum, st.n_cont
+
+    # final statistics at the current radii
+    r = bn * s
+    st, nb = neighbour_list(x, r, 0.0, half=False)
+    K.pair_forces(x, r, st, nb, f, ov_max, ov_sum, n_cont)
+    mo = float(ov_max.max())
+    if not absolute:
+        if mo > 0.95 * max_overlap:
+            eps = (mo - 0.95 * max_overlap) / 2.0
+            s *= (1.0 - eps)
+    elif mo > max_overlap:
+        raise PackingError(f"count={count} cannot fit shape {shape.name!r} with these radii: the largest "
+                           f"overlap stays at {mo:.3%} of r (> max_overlap={max_overlap})")
+    for nrm, c in faces:  # re-seat the face layers exactly on the faces after the shrink
+        rr = bn * s
+        t = x @ nrm + rr
+        idx = np.nonzero(c - t <= 0.5 * rr)[0]
+        x[idx] += (c - t[idx])[:, None] * nrm
+    x_out = x * L
+    r_out = bn * s * L
+    # exact boundary containment after the last scaling (sdf <= -r)
+    dbound = shape.sdf(x_out) + r_out
+    if np.any(dbound > 1e-9 * L):
+        vv2 = np.zeros_like(x)
+        walls.project(x, vv2, bn * s, np.nonzero(dbound > 0)[0])
+        x_out = x * L
+    elapsed = time.perf_counter() - t0
+    params = {
+        "count": count, "seed": int(seed), "radius_ratio": float(radius_ratio), "distribution": distribution,
+        "table": None if table is None else [[float(a), float(c)] for a, c in table],
+        "r_min": None if r_min is None else float(r_min), "r_max": None if r_max is None else float(r_max),
+        "max_overlap": float(max_overlap), "target_overlap": float(target_overlap), "max_steps": int(max_steps), "finish_steps": int(finish_steps),
+    }
+    rep = quality_report(x_out, r_out, shape)
+    rep.update({"steps": int(step), "inflated_floaters": n_inflated, "jammed": bool(jammed), "neighbour_rebuilds": int(n_rebuild), "time_s": round(elapsed, 3),
+                "final_mean_overlap_rel": float(P), "r_min_used": float(r_out.min()),
+                "r_max_used": float(r_out.max()), "r_mean_used": float(r_out.mean())})
+    return Packing(x_out, r_out, shape, int(seed), params, rep)

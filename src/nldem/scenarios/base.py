@@ -1,0 +1,56 @@
+"""The Scenario template shared by the laboratory tests.
+
+A scenario is a small object with hooks; :func:`nldem.scenarios.runner.run` drives it:
+
+* ``walls(specimen)``: the rigid walls and their initial velocities;
+* ``start(sim)``: anything to set after the Simulation exists;
+* ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps;
+* ``should_stop(sim, history)``: the stop rule;
+* ``summarize(sim, history)``: the scenario's figures for ``summary.json``;
+* ``plot(history, path)``: the PNG of the curve.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+
+class Scenario:
+    name = "base"
+    columns: tuple[str, ...] = ("step", "time")
+
+    def __init__(self, cfg):
+        self.cfg = cfg
+
+    # hooks ---------------------------------------------------------------
+    def walls(self, specimen, packing):
+        raise NotImplementedError
+
+    def start(self, sim) -> None:
+        pass
+
+    def record(self, sim) -> dict:
+        return {"step": sim.step_count, "time": sim.time}
+
+    def should_stop(self, sim, history) -> bool:
+        return False
+
+    def max_time(self) -> float:
+        return self.cfg["stop"]["max_time"]
+
+    def summarize(self, sim, history) -> dict:
+        return {}
+
+    def plot(self, history, path) -> None:
+        pass
+
+
+def plates_z(x, r, friction, velocity):
+    """Two plates normal to z touching the lowest and highest spheres; the bottom plate moves up
+    at velocity/2 and the top one down at velocity/2 (relative velocity ``velocity``)."""
+    from ..walls.plane import PlaneWall
+
+    zlo = float(np.min(x[:, 2] - r))
+    zhi = float(np.max(x[:, 2] + r))
+    bottom = PlaneWall([0, 0, zlo], [0, 0, 1], [0, 0, 0.5 * velocity], friction, "bottom")
+    top = PlaneWall([0, 0, zhi], [0, 0, -1], [0, 0, -0.5 * velocity], friction, "top")
+    return [bottom, top], zhi - zlo
