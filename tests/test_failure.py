@@ -96,6 +96,11 @@ def test_principal_matches_eigvalsh(a):
 def test_principal_special_cases():
     assert principal_stresses(0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == (0.0, 0.0, 0.0)
     assert principal_stresses(-3.0, -3.0, -3.0, 0.0, 0.0, 0.0) == (-3.0, -3.0, -3.0)
+    # isotropic with a mean that does not round-trip (0.1 * 3 / 3 != 0.1): no 0/0
+    np.testing.assert_allclose(principal_stresses(0.1, 0.1, 0.1, 0.0, 0.0, 0.0), (0.1,) * 3,
+                               rtol=1e-15)
+    np.testing.assert_allclose(principal_stresses(0.1, 0.1, 0.1, 1e-17, 0.0, 1e-17), (0.1,) * 3,
+                               rtol=1e-15)
     np.testing.assert_allclose(principal_stresses(1.0, 3.0, 2.0, 0.0, 0.0, 0.0), (3, 2, 1),
                                rtol=0, atol=1e-15)
     # pure shear
@@ -377,3 +382,16 @@ def test_whole_failure_table_and_unused_keys():
     assert s.name == "mohr_coulomb"
     assert s.config == {"cohesion": 14.5e6, "friction_angle": 60.0}
     assert get_surface("rankine", table).params[0] == 6e6
+
+
+def test_one_compiled_kernel_serves_every_surface():
+    """fn/bound are first-class function values of fixed signatures: one disk-cacheable kernel
+    for all surfaces (no recompilation per surface)."""
+    from nldem.failure import _kernels
+
+    rng = np.random.default_rng(5)
+    bi, bj, intact, sig = random_state(rng, n=20, nb=50)
+    for name in sorted(CFGS):
+        check_bonds(bi, bj, intact.copy(), sig, get_surface(name, CFGS[name]))
+    assert len(_kernels.check_kernel.overloads) == 1
+    assert type(_kernels.check_kernel._cache).__name__ != "NullCache"

@@ -80,6 +80,8 @@ class Simulation:
         self.local_damping = float(local_damping)
         self.max_magnitude = bool(max_magnitude)
         self.contacts = contacts
+        self._flag = None  # work array of the break check
+        self.gravity = np.zeros(3)  # body acceleration [m/s²] (none in the laboratory tests)
         self.step_count = 0
         self.time = 0.0
         self.events = BreakEvents()
@@ -99,7 +101,7 @@ class Simulation:
         self.compute_forces()                                          # 2-8
         p = self.p
         symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, self.dt,  # 9
-                         self.local_damping)
+                         self.local_damping, self.gravity)
         self.step_count += 1
         self.time += self.dt
 
@@ -130,7 +132,10 @@ class Simulation:
         from .failure import check_bonds
 
         b = self.b
-        newly = check_bonds(b.i, b.j, b.intact, self.p.sigma, self.surface)
+        if self._flag is None:
+            self._flag = np.zeros(b.nb, dtype=np.uint8)
+        newly = check_bonds(b.i, b.j, b.intact, self.p.sigma, self.surface, flag=self._flag,
+                            validate=False)
         if len(newly):
             mid = 0.5 * (self.p.x[b.i[newly]] + self.p.x[b.j[newly]])
             self.events.add(self.step_count, self.time, newly, mid, self.surface.name)

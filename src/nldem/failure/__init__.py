@@ -18,6 +18,7 @@ from nldem.failure import none as _none  # noqa: F401
 from nldem.failure.check import (bond_principal_stresses, bond_principal_stresses_reference,
                                  check_bonds, check_bonds_reference, check_bonds_values,
                                  check_bonds_values_reference)
+from nldem.failure.verify import verify_bound
 
 __all__ = [
     "principal_stresses", "principal_stresses_tensors",
@@ -25,5 +26,6 @@ __all__ = [
     "YieldSurface", "FailureParams", "register_surface", "unregister_surface", "get_surface",
     "available_surfaces", "load_surface_module", "no_bound", "FN_SIG", "BOUND_SIG",
     "check_bonds", "check_bonds_values", "bond_principal_stresses",
-    "check_bonds_reference", "check_bonds_values_reference", "bond_principal_stresses_reference",
+    "verify_bound", "check_bonds_reference", "check_bonds_values_reference",
+    "bond_principal_stresses_reference",
 ]

@@ -5,9 +5,6 @@ fixed signatures of :mod:`nldem.failure.surface` (FN_TYPE, BOUND_TYPE): these ke
 compiled once, cached on disk (cache=True), and serve every surface, including user surfaces
 registered at run time.
 """
-import math
-
-import numpy as np
 from numba import njit, prange, types
 
 from nldem.failure.principal import principal_stresses
@@ -47,27 +44,3 @@ def check_kernel(bi, bj, intact, sigma, params, fn, bound, flag):
         s1, s2, s3 = principal_stresses(sxx, syy, szz, sxy, syz, sxz)
         if fn(s1, s2, s3, params) >= 0.0:
             flag[b] = 1
-
-
-@njit(types.void(_I1, _I1, _I1, _F3, _P, FN_TYPE, types.float64[::1]), cache=True,
-      parallel=True, error_model="numpy")
-def values_kernel(bi, bj, intact, sigma, params, fn, out):
-    """out[b] = f of bond b (NaN for broken bonds); no bound shortcut."""
-    for b in prange(bi.shape[0]):
-        if intact[b] == 0:
-            out[b] = math.nan
-            continue
-        sxx, syy, szz, sxy, syz, sxz = bond_tensor(sigma, bi[b], bj[b])
-        s1, s2, s3 = principal_stresses(sxx, syy, szz, sxy, syz, sxz)
-        out[b] = fn(s1, s2, s3, params)
-
-
-@njit(types.void(_I1, _I1, _F3, types.float64[:, ::1]), cache=True, parallel=True, error_model="numpy")
-def bond_principal_kernel(bi, bj, sigma, out):
-    """out[b] = (s1, s2, s3) of the bond tensor of every bond."""
-    for b in prange(bi.shape[0]):
-        sxx, syy, szz, sxy, syz, sxz = bond_tensor(sigma, bi[b], bj[b])
-        s1, s2, s3 = principal_stresses(sxx, syy, szz, sxy, syz, sxz)
-        out[b, 0] = s1
-        out[b, 1] = s2
-        out[b, 2] = s3

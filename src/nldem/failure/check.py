@@ -1,20 +1,33 @@
 """The per-step bond break check (launchers) and its pure-numpy reference.
 
 ``check_bonds`` runs once per step over all bonds on the LAST step's particle tensors
-(DESIGN §3, step 4): the bond tensor is sigma_b = (sigma_i + sigma_j)/2 (seed Eq. 5, symmetric part),
-its principal stresses go into the surface's yield function, and f >= 0 breaks the bond.
+(DESIGN §3, step 4): the bond tensor is sigma_b = (sigma_i + sigma_j)/2 (seed Eq. 5; its
+symmetric part), its principal stresses go into the surface's yield function, and f >= 0 breaks
+the bond.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from nldem.failure import _kernels as K
 from nldem.failure.surface import YieldSurface
+
+
+def _kernels():
+    """The check kernel's module, imported on first use (its eager, disk-cached compilation then
+    costs nothing at ``import nldem``)."""
+    from nldem.failure import _kernels
+    return _kernels
+
+
+def _diag():
+    from nldem.failure import _diag_kernels
+    return _diag_kernels
+
 
 _EMPTY = np.zeros(0, dtype=np.int64)
 
 
-def _prep(bi, bj, intact, sigma):
+def _prep(bi, bj, intact, sigma, validate=True):
     bi = np.ascontiguousarray(bi, dtype=np.int64)
     bj = np.ascontiguousarray(bj, dtype=np.int64)
     it = np.ascontiguousarray(intact, dtype=np.int64)
@@ -25,27 +38,31 @@ def _prep(bi, bj, intact, sigma):
                          f"{bj.shape}, {it.shape}")
     if sigma.ndim != 3 or sigma.shape[1:] != (3, 3):
         raise ValueError(f"sigma must be [n, 3, 3], got {sigma.shape}")
-    if nb and (min(bi.min(), bj.min()) < 0 or max(bi.max(), bj.max()) >= sigma.shape[0]):
+    if validate and nb and (min(bi.min(), bj.min()) < 0
+                            or max(bi.max(), bj.max()) >= sigma.shape[0]):
         raise IndexError("bond particle index out of range of sigma")
     return bi, bj, it, sigma
 
 
-def check_bonds(bi, bj, intact, sigma, surface: YieldSurface, flag=None) -> np.ndarray:
+def check_bonds(bi, bj, intact, sigma, surface: YieldSurface, flag=None,
+                validate: bool = True) -> np.ndarray:
     """Break every intact bond whose tensor reaches the surface (f >= 0).
 
     bi, bj: int64 [nb] particle indices; intact: [nb] (1 intact, 0 broken), set to 0 in place
     for the bonds broken now; sigma: float64 [n, 3, 3] particle stress tensors [Pa].
     flag: optional uint8 [nb] work array (reused between steps to avoid an allocation).
+    validate: check shapes and index ranges (4 reductions over the bonds; pass False in the
+    time loop once the bond arrays are known to be valid).
     Returns the sorted int64 indices of the bonds broken by this call.
     """
     if surface.never_breaks:
         return _EMPTY.copy()
-    bi, bj, it, sig = _prep(bi, bj, intact, sigma)
+    bi, bj, it, sig = _prep(bi, bj, intact, sigma, validate)
     nb = bi.shape[0]
     if flag is None or flag.shape != (nb,) or flag.dtype != np.uint8 or \
             not flag.flags.c_contiguous:
         flag = np.empty(nb, dtype=np.uint8)
-    K.check_kernel(bi, bj, it, sig, surface.params, surface.fn, surface.bound, flag)
+    _kernels().check_kernel(bi, bj, it, sig, surface.params, surface.fn, surface.bound, flag)
     newly = np.flatnonzero(flag).astype(np.int64, copy=False)
     if newly.size:
         intact[newly] = 0
@@ -56,7 +73,7 @@ def check_bonds_values(bi, bj, intact, sigma, surface: YieldSurface) -> np.ndarr
     """f [Pa] of every intact bond (NaN for broken ones), without breaking anything."""
     bi, bj, it, sig = _prep(bi, bj, intact, sigma)
     out = np.empty(bi.shape[0])
-    K.values_kernel(bi, bj, it, sig, surface.params, surface.fn, out)
+    _diag().values_kernel(bi, bj, it, sig, surface.params, surface.fn, out)
     return out
 
 
@@ -64,7 +81,7 @@ def bond_principal_stresses(bi, bj, sigma) -> np.ndarray:
     """[nb, 3] principal stresses (s1 >= s2 >= s3) of every bond tensor (output/diagnostics)."""
     bi, bj, _, sig = _prep(bi, bj, np.zeros(len(bi), np.int64), sigma)
     out = np.empty((bi.shape[0], 3))
-    K.bond_principal_kernel(bi, bj, sig, out)
+    _diag().bond_principal_kernel(bi, bj, sig, out)
     return out
 
 

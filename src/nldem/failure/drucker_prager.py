@@ -4,7 +4,8 @@ Config: failure.cohesion = c [Pa] > 0, failure.friction_angle = phi [deg] in [0,
 optional failure.drucker_prager_match = "compression" (default) | "tension".
 
 * "compression": the cone through the Mohr-Coulomb compression meridian (circumscribes the MC
-  pyramid): alpha = 2 sin(phi) / (sqrt(3) (3 - sin(phi))), k = 6 c cos(phi) / (sqrt(3) (3 - sin(phi))).
+  pyramid): alpha = 2 sin(phi) / (sqrt(3) (3 - sin(phi))),
+  k = 6 c cos(phi) / (sqrt(3) (3 - sin(phi))).
   The uniaxial compressive strength equals MC's, 2c cos(phi)/(1 - sin(phi)); uniaxial tension
   breaks at 6c cos(phi)/(3 + sin(phi)) (11.25 MPa for c = 14.5 MPa, phi = 60 deg, vs 7.77 for MC).
 * "tension": the cone through the tension meridian (3 + sin(phi) in both denominators): the

@@ -5,7 +5,8 @@
 A homogeneous uniaxial state breaks at 2c cos(phi)/(1 + sin(phi)) in tension and
 2c cos(phi)/(1 - sin(phi)) in compression (c = 14.5 MPa, phi = 60 deg: 7.77 and 108.2 MPa).
 
-"mohr_coulomb":        failure.cohesion = c [Pa] > 0, failure.friction_angle = phi [deg], 0 <= phi < 90.
+"mohr_coulomb":        failure.cohesion = c [Pa] > 0,
+                       failure.friction_angle = phi [deg], 0 <= phi < 90.
 "mohr_coulomb_cutoff": the same plus failure.tensile_strength = sigma_t [Pa] > 0:
                        f = max(f_MC, s1 - sigma_t).
 
@@ -15,7 +16,8 @@ sigma_t.
 Bound: with q = I1/3, p = sqrt(J2/3) and the Lode angle psi in [pi/3, 2pi/3],
 f_MC = 2p (sqrt(3) sin psi + sin(phi) cos psi) + 2q sin(phi) - 2c cos(phi)
      <= 2p sqrt(3 + sin^2 phi) + 2q sin(phi) - 2c cos(phi)   (tight at some Lode angle),
-and, with Gershgorin bounds s1 <= U, s3 >= L: f_MC <= (1 + sin phi) U - (1 - sin phi) L - 2c cos phi.
+and, with Gershgorin bounds s1 <= U, s3 >= L:
+f_MC <= (1 + sin phi) U - (1 - sin phi) L - 2c cos phi.
 The smaller of the two is used.
 """
 import math

@@ -1,6 +1,6 @@
 """Symplectic Euler with optional Cundall local damping (DESIGN §1.12).
 
-v ← v + Δt (F − α |F| sgn v)/m ; x ← x + Δt v ; ω ← ω + Δt (T − α |T| sgn ω)/I, with α the local
+v ← v + Δt (F − α |F| sgn v)/m + Δt g ; x ← x + Δt v ; ω ← ω + Δt (T − α |T| sgn ω)/I, with α the local
 damping coefficient (0 = off). Scalar inertia I (spheres).
 """
 from __future__ import annotations
@@ -11,7 +11,7 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def symplectic_euler(x, v, w, f, t, m, inertia, dt, alpha):
+def symplectic_euler(x, v, w, f, t, m, inertia, dt, alpha, gravity):
     n = x.shape[0]
     for i in prange(n):
         im = dt / m[i]
@@ -22,7 +22,7 @@ def symplectic_euler(x, v, w, f, t, m, inertia, dt, alpha):
             if alpha != 0.0:
                 fc -= alpha * abs(fc) * math.copysign(1.0, v[i, c]) if v[i, c] != 0.0 else 0.0
                 tc -= alpha * abs(tc) * math.copysign(1.0, w[i, c]) if w[i, c] != 0.0 else 0.0
-            v[i, c] += fc * im
+            v[i, c] += fc * im + gravity[c] * dt
             x[i, c] += v[i, c] * dt
             w[i, c] += tc * ii
 

@@ -241,10 +241,11 @@ SCHEMA: dict[str, Field] = {
     "bonds.symmetrisation":      F(str,   "average", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
 
     "failure.surface":           F(str,   "none", doc='yield surface: "none", "rankine", "mohr_coulomb" or a registered user surface'),
-    "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, doc="tensile strength"),
-    "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, doc="cohesion"),
+    "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, min_exclusive=True, doc="tensile strength (Rankine, cut-off)"),
+    "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, min_exclusive=True, doc="cohesion (Mohr–Coulomb, Drucker–Prager)"),
     "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
     "failure.params":            F(FloatDict(), {}, doc="parameters of user yield surfaces"),
+    "failure.drucker_prager_match": F(str, "compression", choices=("compression", "tension"), doc="Mohr–Coulomb meridian the Drucker–Prager cone matches"),
     "failure.module":            F(str,   "", doc='a .py file or module that registers user yield surfaces; "" = none'),
 
     "contact.friction":          F(float, 0.1, min=0, doc="particle-particle Coulomb friction coefficient"),

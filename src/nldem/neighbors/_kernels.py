@@ -17,13 +17,13 @@ def grid_dims(lo, hi, cell, max_cells):
     dims = np.empty(3, dtype=np.int64)
     edge = cell
     while True:
-        tot = 1
+        tot = 1.0
         for a in range(3):
-            d = int(np.floor((hi[a] - lo[a]) / edge)) + 1
-            if d < 1:
-                d = 1
-            dims[a] = d
-            tot *= d
+            q = np.floor((hi[a] - lo[a]) / edge) + 1.0
+            if q < 1.0:
+                q = 1.0
+            tot *= q
+            dims[a] = int(min(q, 4.0e18))
         if tot <= max_cells:
             break
         edge *= 1.26

@@ -33,6 +33,7 @@ from .shapes import Shape
 
 PHI_GUESS = 0.62  # solid fraction used to derive radii from the count when none are given
 PHI_INSERT = 0.30  # solid fraction of the random sequential addition
+FACE_DEPTH = 0.25  # end-face layer: spheres whose top is within FACE_DEPTH * r of the face
 ALGORITHM_VERSION = 1  # bump when the algorithm changes (invalidates cached packings)
 
 
@@ -212,7 +213,7 @@ class _Relax:
         x[idx] += (c - r[idx] - x[idx] @ nrm)[:, None] * nrm
         v[idx] -= (v[idx] @ nrm)[:, None] * nrm
 
-    def finish(self, faces, gap_max, n_steps, face_depth=0.5, bmax=None, every=25, grow=1.01):
+    def finish(self, faces, gap_max, n_steps, ov_limit, face_depth=0.25, attract=False, bmax=None, every=25, grow=1.01):
         """Floater inflation + face pinning. Every `every` steps: spheres with < 4 neighbours
         within gap_max grow by `grow` (up to radius bmax); spheres whose top is within face_depth r
         of a flat face are pinned tangent to it. FIRE in between. Returns the inflated count."""
@@ -223,12 +224,13 @@ class _Relax:
             if (end - self.step) % every == 0:
                 r = self.bn * self.s
                 z = K.count_close(self.x, r, self.start, self.nbr, gap_max)
-                fl = (z < 4) & (self.bn * grow <= bmax)
+                fl = (z < 4) & (self.bn * grow <= bmax) & (self.ov_max < ov_limit)
                 if grow > 1.0:
                     self.bn[fl] *= grow
                 inflated |= z < 4
-                pi, pj = K.floater_pairs(self.x, r, self.start, self.nbr, z, gap_max, 4)
-                self.attract = (pi, pj, 0.5 * gap_max)
+                if attract:
+                    pi, pj = K.floater_pairs(self.x, r, self.start, self.nbr, z, gap_max, 4)
+                    self.attract = (pi, pj, 0.5 * gap_max)
                 if self.verbose:
                     print(f"finish step {self.step}: floaters {int((z < 4).sum())} maxov {self.ov_max.max():.4f} "
                           f"pins {[len(p[0]) for p in self.pins]}")
@@ -276,7 +278,7 @@ class _Relax:
 
 
 def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=None, r_min=None,
-         r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000, finish_grow=1.0,
+         r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000, finish_grow=1.01,
          verbose=False):
     """Dense random packing of `count` spheres inside `shape`; returns a Packing.
 
@@ -371,16 +373,17 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
     faces = [(np.asarray(nrm, dtype=np.float64), float(c) / L) for nrm, c in shape.faces]
     gap_bond = 2 * 0.05 * float(np.mean(st.bn)) * st.s
     cap = float(st.bn.max()) if not absolute else float(st.bn.max())
-    n_inflated = st.finish(faces, gap_bond, finish_steps, bmax=cap, grow=finish_grow)
-    st.minimise(target_overlap, st.step + finish_steps // 2, True)
+    n_inflated = st.finish(faces, gap_bond, finish_steps, 2.0 * target_overlap, bmax=cap,
+                           grow=1.0 if absolute else finish_grow)
+    st.minimise(target_overlap, st.step + finish_steps, True)
     x, s, step, n_rebuild, P = st.x, st.s, st.step, st.n_rebuild, st.P
     bn = st.bn
     f, ov_max, ov_sum, n_cont = st.f, st.ov_max, st.ov_sum, st.n_cont
 
     # final statistics at the current radii
     r = bn * s
-    st, nb = neighbour_list(x, r, 0.0, half=False)
-    K.pair_forces(x, r, st, nb, f, ov_max, ov_sum, n_cont)
+    st0, nb0 = neighbour_list(x, r, 0.0, half=False)
+    K.pair_forces(x, r, st0, nb0, f, ov_max, ov_sum, n_cont)
     mo = float(ov_max.max())
     if not absolute:
         if mo > 0.95 * max_overlap:
@@ -389,18 +392,17 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
     elif mo > max_overlap:
         raise PackingError(f"count={count} cannot fit shape {shape.name!r} with these radii: the largest "
                            f"overlap stays at {mo:.3%} of r (> max_overlap={max_overlap})")
-    for nrm, c in faces:  # re-seat the face layers exactly on the faces after the shrink
-        rr = bn * s
-        t = x @ nrm + rr
-        idx = np.nonzero(c - t <= 0.5 * rr)[0]
-        x[idx] += (c - t[idx])[:, None] * nrm
+    for idx, nrm, c in st.pins:  # re-seat the pinned face layers exactly on the faces after the shrink
+        st.pin(idx, nrm, c, bn * s)
     x_out = x * L
     r_out = bn * s * L
-    # exact boundary containment after the last scaling (sdf <= -r)
-    dbound = shape.sdf(x_out) + r_out
-    if np.any(dbound > 1e-9 * L):
-        vv2 = np.zeros_like(x)
-        walls.project(x, vv2, bn * s, np.nonzero(dbound > 0)[0])
+    # exact boundary containment (sdf(x) <= -r): re-project the few spheres that the finite-difference
+    # gradient left a hair outside, aiming 1e-6 r inside
+    for _ in range(5):
+        bad = np.nonzero(shape.sdf(x_out) + r_out > 0.0)[0]
+        if len(bad) == 0:
+            break
+        walls.project(x, np.zeros_like(x), bn * s * (1.0 + 1e-6), bad)
         x_out = x * L
     elapsed = time.perf_counter() - t0
     params = {

@@ -19,7 +19,7 @@ def fabric_anisotropy(x, i, j):
     return float(math.sqrt(1.5) * np.linalg.norm(F - np.eye(3) / 3.0))
 
 
-def face_flatness(x, r, faces, depth=0.5, tol=0.01):
+def face_flatness(x, r, faces, depth=0.25, tol=0.01):
     """Per flat face (outward normal nrm, offset c): a plate is brought down on the outermost
     sphere (height t = nrm.x + r maximal); the end-face particles are those whose top lies within
     depth * r_i of the plate; returns, per face, the fraction of them that the plate touches within
@@ -50,7 +50,19 @@ def ligament_particles(x, r, shape, n_lines=32):
     return float(np.mean(cnt))
 
 
-def quality_report(x, r, shape=None, tol_rel=0.05, face_depth=0.5, face_tol=0.01):
+def tol_rel_for_mean_bonds(x, r, target, tol_rel_max=0.5):
+    """Smallest tol_rel (gap <= 2 tol_rel * mean r) at which the mean bonds per particle reach
+    `target`; None if not reached at tol_rel_max."""
+    rm = float(np.mean(r))
+    i, j, d = find_pairs(x, r, tol_rel_max * rm)
+    need = int(math.ceil(target * len(r) / 2.0))
+    if len(d) < need or need < 1:
+        return None
+    gap = np.sort(d - (r[i] + r[j]))
+    return float(max(gap[need - 1], 0.0) / (2.0 * rm))
+
+
+def quality_report(x, r, shape=None, tol_rel=0.05, face_depth=0.25, face_tol=0.01):
     """Quality of a packing; all keys are plain floats / ints (JSON-ready).
 
     - count, r_mean, r_min, r_max
@@ -63,6 +75,7 @@ def quality_report(x, r, shape=None, tol_rel=0.05, face_depth=0.5, face_tol=0.01
     - face_flatness: min over the shape's flat faces of the fraction of end-face particles (top
       within face_depth * r of the plate) that a plate on the outermost sphere touches within
       face_tol * r; face_flatness_each lists every face; None for shapes without flat faces
+    - tol_rel_for_mean_bonds_9: the tol_rel at which mean_bonds would reach 9
     - boundary_violation_rel: max (sdf(x) + r) / r (<= 0: every sphere inside)
     - shear specimens: boring_intrusion_rel (max (r - dist to boring)/r, <= 0 is clean) and
       ligament_particles (spheres crossed along the ligament)
@@ -84,6 +97,7 @@ def quality_report(x, r, shape=None, tol_rel=0.05, face_depth=0.5, face_tol=0.01
         "max_overlap_rel": float(ov.max()) if len(ov) else 0.0,
         "fabric_anisotropy": fabric_anisotropy(x, i, j),
         "face_flatness": None,
+        "tol_rel_for_mean_bonds_9": tol_rel_for_mean_bonds(x, r, 9.0),
     }
     if shape is not None:
         rep["solid_fraction"] = float(4.0 / 3.0 * math.pi * np.sum(r ** 3) / shape.volume)

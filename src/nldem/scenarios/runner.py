@@ -17,6 +17,7 @@ from ..io.config import dump_config, load_config
 from ..io.history import HistoryWriter
 from ..io.summary import write_summary
 from ..io.vtk import VtkSeries
+from ..contacts.verlet import ContactSet
 from ..integrate.timestep import critical_time_step
 from ..simulation import Simulation
 from ..walls.plane import WallSet
@@ -65,9 +66,10 @@ def build(cfg):
     dt_crit = critical_time_step(p.m, b.i, b.j, b.kn)
     if dt <= 0:
         dt = cfg["solver"]["safety_factor"] * dt_crit
+    contacts = ContactSet(p.n, b.i, b.j, skin=0.2 * float(np.mean(p.r)))
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
-                     max_magnitude=opts.symmetrisation == "max_magnitude")
+                     max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
     sim.critical_time_step = dt_crit
     scen.start(sim)
     return scen, sim, {"specimen": specimen, "packing": packing}

@@ -78,8 +78,8 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, ftw, fw, f, t, sraw, law, dt):
             ftw[i, k, 1] = ty
             ftw[i, k, 2] = tz
             fdn = -cn * dvn
-            if fn + fdn < 0.0:  # no pull from the wall
-                fdn = -fn
+            # no clamp: the linear dashpot's e(γ) relation (e = 0 ⇒ γ = 1) assumes none;
+            # clamping the pull would let a critically damped sphere leave at ~e⁻² of its speed
             ex = fn * nx + tx
             ey = fn * ny + ty
             ez = fn * nz + tz

@@ -1,0 +1,87 @@
+"""Unbonded contacts: a Verlet list over a cell-list search, rebuilt when the largest
+displacement since the last build exceeds half the skin distance (DESIGN §1.10, step 2).
+
+Bonded pairs (intact or broken) are excluded: the bond kernel handles them. On a rebuild the
+tangential-spring history of every pair still in the list is carried over.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..assembly._kernels import gather
+from ..bonds.build import incidence
+from ..neighbors import cell_list_pairs
+from ._kernels import contact_forces, max_displacement_sq
+
+IDX = np.int64
+
+
+class ContactSet:
+    """Verlet list of unbonded candidate pairs with their per-pair state.
+
+    skin: extra search distance [m]; the list holds pairs with gap ≤ skin at build time.
+    """
+
+    def __init__(self, n: int, bond_i: np.ndarray, bond_j: np.ndarray, skin: float):
+        self.n = n
+        self.skin = float(skin)
+        self.bond_keys = np.sort(bond_i.astype(IDX) * n + bond_j.astype(IDX))
+        self.xref = None
+        self.rebuilds = 0
+        self._alloc(np.zeros(0, IDX), np.zeros(0, IDX))
+
+    def _alloc(self, ci, cj):
+        k = len(ci)
+        self.i, self.j = ci, cj
+        self.ft = np.zeros((k, 3))
+        self.normal = np.zeros((k, 3))
+        self.force = np.zeros((k, 3))
+        self.fdamp = np.zeros((k, 3))
+        self.torque_i = np.zeros((k, 3))
+        self.torque_j = np.zeros((k, 3))
+        self.branch = np.zeros(k)
+        self.dist = np.zeros(k)
+        self.ptr, self.ent = incidence(self.n, ci, cj)
+
+    def __len__(self) -> int:
+        return len(self.i)
+
+    def rebuild(self, x: np.ndarray, r: np.ndarray) -> None:
+        ci, cj = cell_list_pairs(x, r, self.skin)
+        keys = ci * self.n + cj
+        if len(self.bond_keys):
+            pos = np.searchsorted(self.bond_keys, keys)
+            pos = np.minimum(pos, len(self.bond_keys) - 1)
+            free = self.bond_keys[pos] != keys
+            ci, cj, keys = ci[free], cj[free], keys[free]
+        old_keys = self.i * self.n + self.j
+        old_ft, old_nrm = self.ft, self.normal
+        self._alloc(ci.astype(IDX), cj.astype(IDX))
+        if len(old_keys) and len(keys):
+            pos = np.searchsorted(old_keys, keys)  # old keys are sorted (pairs sorted by i, j)
+            pos = np.minimum(pos, len(old_keys) - 1)
+            same = old_keys[pos] == keys
+            self.ft[same] = old_ft[pos[same]]
+            self.normal[same] = old_nrm[pos[same]]
+        self.xref = x.copy()
+        self.rebuilds += 1
+
+    def update(self, p) -> None:
+        """Rebuild when some particle has moved more than half the skin since the last build."""
+        if self.xref is None or max_displacement_sq(p.x, self.xref) > (0.5 * self.skin) ** 2:
+            self.rebuild(p.x, p.r)
+
+    def forces(self, p, law, dt, sraw) -> None:
+        """Contact kernel, then gather into p.f, p.t and the stress moments (added)."""
+        if len(self.i) == 0:
+            return
+        contact_forces(p.x, p.v, p.w, p.r, p.m, self.i, self.j, self.ft, self.normal,
+                       self.force, self.fdamp, self.torque_i, self.torque_j, self.branch,
+                       self.dist, law, dt)
+        gather(self.ptr, self.ent, self.i, self.force, self.fdamp, self.torque_i, self.torque_j,
+               self.normal, self.branch, self.dist, p.f, p.t, sraw, False)
+
+    @property
+    def active(self) -> int:
+        """Pairs in contact at the last evaluation."""
+        return int(np.count_nonzero(np.any(self.force != 0.0, axis=1)))
