@@ -89,11 +89,28 @@ def test_shear_specimen_borings_clean():
 
 def test_same_seed_identical_other_seed_differs():
     shape = make_shape("cylinder", diameter=0.03, height=0.06)
-    a = pack(shape, 300, seed=7)
-    b = pack(shape, 300, seed=7)
-    c = pack(shape, 300, seed=8)
+    a = pack(shape, 300, seed=7, max_steps=2000, finish_steps=400)
+    b = pack(shape, 300, seed=7, max_steps=2000, finish_steps=400)
+    c = pack(shape, 300, seed=8, max_steps=2000, finish_steps=400)
     assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)
     assert not np.array_equal(a.x, c.x)
+
+
+def test_thread_count_does_not_change_the_result():
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
+    shape = make_shape("cylinder", diameter=0.03, height=0.06)
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        a = pack(shape, 300, seed=5, max_steps=1500, finish_steps=300)
+        numba.set_num_threads(2)
+        b = pack(shape, 300, seed=5, max_steps=1500, finish_steps=300)
+    finally:
+        numba.set_num_threads(old)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)
 
 
 def test_user_sdf_notched_beam():

@@ -25,3 +25,33 @@ def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment")
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+def damage_slice(x, r, damage, path, normal_axis=1, title="damage in the mid-plane", slab=None):
+    """Particles within a slab about the mid-plane normal to ``normal_axis``, drawn as discs
+    coloured by damage (broken fraction of their bonds), like the seed's Figure 12."""
+    import numpy as np
+    from matplotlib.collections import PatchCollection
+    from matplotlib.patches import Circle
+
+    c = 0.5 * (x[:, normal_axis].min() + x[:, normal_axis].max())
+    slab = float(np.mean(r)) if slab is None else slab
+    sel = np.abs(x[:, normal_axis] - c) < slab
+    axes = [k for k in range(3) if k != normal_axis]
+    fig, ax = plt.subplots(figsize=(5.0, 6.4), dpi=120)
+    patches = [Circle((x[k, axes[0]], x[k, axes[1]]), r[k]) for k in np.flatnonzero(sel)]
+    coll = PatchCollection(patches, cmap="inferno_r", edgecolor="none")
+    coll.set_array(np.asarray(damage)[sel])
+    coll.set_clim(0.0, max(0.5, float(np.max(damage)) if len(damage) else 1.0))
+    ax.add_collection(coll)
+    ax.set_aspect("equal")
+    ax.autoscale_view()
+    names = "xyz"
+    ax.set_xlabel(f"{names[axes[0]]} [m]")
+    ax.set_ylabel(f"{names[axes[1]]} [m]")
+    ax.set_title(title)
+    fig.colorbar(coll, ax=ax, label="broken fraction of bonds")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)

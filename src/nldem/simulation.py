@@ -121,7 +121,7 @@ class Simulation:
         if self.contacts is not None:                                  # 5 + 6
             self.contacts.forces(p, self.law, dt, self.sraw)
         if len(w):                                                     # 7
-            wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction,
+            wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction, w.radii,
                         w.history, w.contact_force, p.f, p.t, self.sraw, self.law, dt)
             reac = w.reactions()
             self.work -= float(np.sum(reac * w.velocity)) * dt

@@ -257,6 +257,10 @@ SCHEMA: dict[str, Field] = {
     "loading.strain":            F(float, 2e-4, min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
     "loading.hold":              F(float, 10.0, min=0, doc="hold duration in wave transits (elastic scenario)"),
 
+    "experiment.low":            F(float, 0.0, "Pa or N", min=0, doc="lower line of the experimental band drawn in the plot; 0 = none"),
+    "experiment.high":           F(float, 0.0, "Pa or N", min=0, doc="upper line of the experimental band drawn in the plot; 0 = none"),
+    "experiment.label":          F(str,   "experiment", doc="legend of the band"),
+
     "stop.drop_fraction":        F(float, 0.5, min=0, max=1, min_exclusive=True, max_exclusive=True, doc="stop when the load drops to this fraction of its peak"),
     "stop.max_strain":           F(float, 0.01, min=0, min_exclusive=True, doc="stop at this axial strain"),
     "stop.max_time":             F(float, 1.0, "s", min=0, min_exclusive=True, doc="stop at this simulated time"),

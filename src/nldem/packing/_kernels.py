@@ -87,7 +87,18 @@ def fire_dots(v, f):
         vv[c] = sv
         ff[c] = sf
         fm[c] = mf
-    return p.sum(), vv.sum(), ff.sum(), fm.max()
+    # explicit serial loops: array methods like p.sum() would be parallelised (thread-dependent order)
+    tp = 0.0
+    tv = 0.0
+    tf = 0.0
+    tm = 0.0
+    for c in range(NCHUNK):
+        tp += p[c]
+        tv += vv[c]
+        tf += ff[c]
+        if fm[c] > tm:
+            tm = fm[c]
+    return tp, tv, tf, tm
 
 
 @njit(parallel=True, cache=True)
@@ -225,61 +236,3 @@ def count_close(x, r, start, nbr, gap_max):
                 c += 1
         z[i] = c
     return z
-
-
-@njit(cache=True)
-def floater_pairs(x, r, start, nbr, z, gap_max, need):
-    """For each particle with z < need close neighbours: pairs (i, j) to its (need - z) nearest
-    (by gap) Verlet neighbours that are farther than gap_max. Serial, deterministic."""
-    n = x.shape[0]
-    m = 0
-    for i in range(n):
-        if z[i] < need:
-            m += need - z[i]
-    pi = np.empty(m, dtype=np.int64)
-    pj = np.empty(m, dtype=np.int64)
-    q = 0
-    for i in range(n):
-        if z[i] >= need:
-            continue
-        a = start[i]
-        b = start[i + 1]
-        gaps = np.empty(b - a)
-        for k in range(a, b):
-            j = nbr[k]
-            dx = x[i, 0] - x[j, 0]
-            dy = x[i, 1] - x[j, 1]
-            dz = x[i, 2] - x[j, 2]
-            g = np.sqrt(dx * dx + dy * dy + dz * dz) - r[i] - r[j]
-            gaps[k - a] = g if g > gap_max else np.inf
-        order = np.argsort(gaps, kind="mergesort")
-        for t in range(min(need - z[i], b - a)):
-            if gaps[order[t]] == np.inf:
-                break
-            pi[q] = i
-            pj[q] = nbr[a + order[t]]
-            q += 1
-    return pi[:q], pj[:q]
-
-
-@njit(cache=True)
-def add_attraction(x, r, pi, pj, f, gap_target):
-    """Pull pairs (pi, pj) together while their gap exceeds gap_target:
-    force (gap - gap_target) / min(r) along the pair, equal and opposite (serial scatter)."""
-    for k in range(pi.shape[0]):
-        i = pi[k]
-        j = pj[k]
-        dx = x[j, 0] - x[i, 0]
-        dy = x[j, 1] - x[i, 1]
-        dz = x[j, 2] - x[i, 2]
-        d = np.sqrt(dx * dx + dy * dy + dz * dz)
-        g = d - r[i] - r[j]
-        if g > gap_target and d > 0.0:
-            rm = r[i] if r[i] < r[j] else r[j]
-            c = (g - gap_target) / rm / d
-            f[i, 0] += c * dx
-            f[i, 1] += c * dy
-            f[i, 2] += c * dz
-            f[j, 0] -= c * dx
-            f[j, 1] -= c * dy
-            f[j, 2] -= c * dz

@@ -164,7 +164,6 @@ class _Relax:
         self.P = 0.0
         self.x_ref = x.copy()
         self.pins = []  # [(idx, normal, offset)]: spheres held tangent to a flat face
-        self.attract = None  # (pi, pj, gap_target): floater pairs pulled together
         self._rebuild()
 
     def _rebuild(self):
@@ -180,8 +179,6 @@ class _Relax:
         K.pair_forces(self.x, self.bn * self.s, self.start, self.nbr, self.f, self.ov_max, self.ov_sum, self.n_cont)
         nc = int(self.n_cont.sum())
         self.P = K.chunk_sum(self.ov_sum) / nc if nc else 0.0
-        if self.attract is not None:
-            K.add_attraction(self.x, self.bn * self.s, self.attract[0], self.attract[1], self.f, self.attract[2])
         return K.fire_dots(self.v, self.f)
 
     def move(self, pw, vv, ff):
@@ -213,7 +210,7 @@ class _Relax:
         x[idx] += (c - r[idx] - x[idx] @ nrm)[:, None] * nrm
         v[idx] -= (v[idx] @ nrm)[:, None] * nrm
 
-    def finish(self, faces, gap_max, n_steps, ov_limit, face_depth=0.25, attract=False, bmax=None, every=25, grow=1.01):
+    def finish(self, faces, gap_max, n_steps, ov_limit, face_depth=FACE_DEPTH, bmax=None, every=25, grow=1.01):
         """Floater inflation + face pinning. Every `every` steps: spheres with < 4 neighbours
         within gap_max grow by `grow` (up to radius bmax); spheres whose top is within face_depth r
         of a flat face are pinned tangent to it. FIRE in between. Returns the inflated count."""
@@ -228,9 +225,6 @@ class _Relax:
                 if grow > 1.0:
                     self.bn[fl] *= grow
                 inflated |= z < 4
-                if attract:
-                    pi, pj = K.floater_pairs(self.x, r, self.start, self.nbr, z, gap_max, 4)
-                    self.attract = (pi, pj, 0.5 * gap_max)
                 if self.verbose:
                     print(f"finish step {self.step}: floaters {int((z < 4).sum())} maxov {self.ov_max.max():.4f} "
                           f"pins {[len(p[0]) for p in self.pins]}")
@@ -241,7 +235,6 @@ class _Relax:
                     self.pins.append((idx, nrm, c))
             pw, vv, ff, _ = self.forces()
             self.move(pw, vv, ff)
-        self.attract = None
         return int(inflated.sum())
 
     def grow(self, rate, target, s_cap, max_steps):
@@ -278,8 +271,8 @@ class _Relax:
 
 
 def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=None, r_min=None,
-         r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000, finish_grow=1.01,
-         verbose=False):
+         r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000,
+         finish_grow=1.01, verbose=False):
     """Dense random packing of `count` spheres inside `shape`; returns a Packing.
 
     Radii: `distribution` "uniform" (in radius) or "lognormal" (truncated, median sqrt(r_min r_max),
@@ -289,6 +282,13 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
     r_max/r_min = radius_ratio and a free scale: first guessed from the count at solid fraction
     0.62, then set by compressing to jamming at a mean contact overlap `target_overlap` (relative
     to the smaller radius) and shrinking so that the largest overlap is <= max_overlap.
+
+    Steps: max_steps (default 4000) FIRE steps of growth / minimisation cycles, then finish_steps
+    of finishing (floaters, i.e. spheres with < 4 neighbours within the bond gap 0.1 r_mean, grow by
+    finish_grow every 25 steps up to the largest base radius, so r stays within [r_min, r_max];
+    end-face layers are pinned tangent to the flat faces) and up to finish_steps of final FIRE.
+    In absolute-radius mode nothing is inflated. The report holds quality_report(...) plus steps,
+    timings and the radii actually used.
     """
     from .packing import Packing
     from .quality import quality_report
@@ -369,6 +369,9 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
             jammed = True
             break
         rate *= 0.5
+    if absolute and st.s < s_target:  # step budget ran out before full size: go to full size now
+        st.s = s_target
+        st.minimise(target_overlap, st.step + 2 * finish_steps, True)
     # 3. finishing: inflate floaters (< 4 neighbours within the bond gap), pin face layers
     faces = [(np.asarray(nrm, dtype=np.float64), float(c) / L) for nrm, c in shape.faces]
     gap_bond = 2 * 0.05 * float(np.mean(st.bn)) * st.s
@@ -409,10 +412,12 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
         "count": count, "seed": int(seed), "radius_ratio": float(radius_ratio), "distribution": distribution,
         "table": None if table is None else [[float(a), float(c)] for a, c in table],
         "r_min": None if r_min is None else float(r_min), "r_max": None if r_max is None else float(r_max),
-        "max_overlap": float(max_overlap), "target_overlap": float(target_overlap), "max_steps": int(max_steps), "finish_steps": int(finish_steps),
+        "max_overlap": float(max_overlap), "target_overlap": float(target_overlap), "max_steps": int(max_steps),
+        "finish_steps": int(finish_steps), "finish_grow": float(finish_grow),
     }
     rep = quality_report(x_out, r_out, shape)
-    rep.update({"steps": int(step), "inflated_floaters": n_inflated, "jammed": bool(jammed), "neighbour_rebuilds": int(n_rebuild), "time_s": round(elapsed, 3),
+    rep.update({"steps": int(step), "inflated_floaters": n_inflated, "jammed": bool(jammed),
+                "neighbour_rebuilds": int(n_rebuild), "time_s": round(elapsed, 3),
                 "final_mean_overlap_rel": float(P), "r_min_used": float(r_out.min()),
                 "r_max_used": float(r_out.max()), "r_mean_used": float(r_out.mean())})
     return Packing(x_out, r_out, shape, int(seed), params, rep)

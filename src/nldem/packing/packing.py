@@ -161,7 +161,13 @@ def cached_pack(shape, count, seed=0, cache_dir=None, **kw) -> Packing:
     if cache_dir is None:
         cache_dir = os.environ.get("NLDEM_CACHE") or Path.home() / ".cache" / "nldem" / "packings"
     cache_dir = Path(cache_dir)
-    fname = cache_dir / f"{shape.name}_{int(count)}_{int(seed)}_{cache_key(shape, count, seed, kw)}.npz"
+    try:  # normalise the keyword arguments (defaults filled in) so equal requests share a key
+        bound = inspect.signature(pack).bind(shape, count, seed=seed, **kw)
+    except TypeError as exc:
+        raise PackingError(f"cached_pack: bad parameter ({exc})") from exc
+    bound.apply_defaults()
+    full = {k: v for k, v in bound.arguments.items() if k not in ("shape", "count", "seed", "verbose")}
+    fname = cache_dir / f"{shape.name}_{int(count)}_{int(seed)}_{cache_key(shape, count, seed, full)}.npz"
     if fname.is_file():
         try:
             p = load_packing(fname)

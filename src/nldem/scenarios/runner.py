@@ -25,16 +25,12 @@ from .specimen import bonded_from, law_options_from, material_from, packing_from
 
 
 def scenario_class(name: str):
+    from .bts import BTS
     from .elastic import Elastic
+    from .shear import Shear
+    from .ucs import UCS
 
-    table = {"elastic": Elastic}
-    try:
-        from .lab import BTS, UCS, Shear
-
-        table.update({"ucs": UCS, "bts": BTS, "shear": Shear})
-    except ImportError:  # pragma: no cover - during development
-        pass
-    return table[name]
+    return {"elastic": Elastic, "ucs": UCS, "bts": BTS, "shear": Shear}[name]
 
 
 def set_threads(n: int) -> int:
@@ -107,7 +103,8 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     if cfg["output"]["progress"] and not quiet:
         from tqdm import tqdm
 
-        progress = tqdm(total=est_steps, unit="step", desc=scen.name, leave=False)
+        progress = tqdm(total=est_steps, unit="step", desc=scen.name, leave=False, mininterval=1.0,
+                        miniters=max(1, 200 // every) * every)
     if frames > 0:
         write_frame(vtk, sim)
     t0 = time.perf_counter()
@@ -122,7 +119,8 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
             write_frame(vtk, sim)
         if progress is not None:
             progress.update(every)
-            progress.set_postfix_str(scen.progress_text(row) if hasattr(scen, "progress_text") else "")
+            if sim.step_count % (50 * every) < every:
+                progress.set_postfix_str(scen.progress_text(row) if hasattr(scen, "progress_text") else "", refresh=False)
         arrays = {c: np.asarray(v) for c, v in rows.items()}
         if (scen.should_stop(sim, arrays) or sim.time >= t_max or sim.step_count >= max_steps):
             break

@@ -5,7 +5,9 @@ distance h = (x_i − p_k)·n_k, overlap δ = R_i − h > 0. Normal force on i a
 linear F_n = k_n δ with k_n = E π R (a bond of area π R² and length R to the wall), or Hertz
 F_n = (4/3) E* √R δ^{3/2} with E* = E / (1 − ν²); tangential spring k_t = k_n G / E (linear) or
 8 G* √(R δ) (Mindlin), capped by μ_k F_n; viscous damping c = 2γ√(m k). The contact point is on
-the wall, l = −n_k h; the elastic force enters the particle stress tensor. ``fw[i, k]`` receives
+the wall, l = −n_k h; the elastic force enters the particle stress tensor. An annular wall
+(radii [ρ_in, ρ_out] about p_k, ``wrad[k]``) touches only where the contact point's distance from
+p_k lies in that range. ``fw[i, k]`` receives
 the total force of wall k on particle i (the reaction on the wall is −Σ_i fw[i, k]).
 """
 from __future__ import annotations
@@ -19,7 +21,7 @@ from ..material import GAMMA, HERTZ, NU, SHEAR_MOD, YOUNG
 
 
 @njit(parallel=True, cache=True)
-def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, ftw, fw, f, t, sraw, law, dt):
+def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, law, dt):
     nwall = wp.shape[0]
     n = x.shape[0]
     young = law[YOUNG]
@@ -32,6 +34,14 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, ftw, fw, f, t, sraw, law, dt):
             nx, ny, nz = wn[k, 0], wn[k, 1], wn[k, 2]
             h = dot(x[i, 0] - wp[k, 0], x[i, 1] - wp[k, 1], x[i, 2] - wp[k, 2], nx, ny, nz)
             ov = r[i] - h
+            if ov > 0.0 and (wrad[k, 0] > 0.0 or wrad[k, 1] < math.inf):
+                # annulus / disc: radial distance of the contact point from the wall centre
+                qx = x[i, 0] - nx * h - wp[k, 0]
+                qy = x[i, 1] - ny * h - wp[k, 1]
+                qz = x[i, 2] - nz * h - wp[k, 2]
+                rho = math.sqrt(qx * qx + qy * qy + qz * qz)
+                if rho < wrad[k, 0] or rho > wrad[k, 1]:
+                    ov = 0.0
             if ov <= 0.0:
                 for c in range(3):
                     ftw[i, k, c] = 0.0

@@ -8,14 +8,21 @@ import numpy as np
 
 @dataclass
 class PlaneWall:
-    """An infinite rigid plane through ``point`` [m] with unit ``normal`` pointing into the
-    specimen, translating at ``velocity`` [m/s]; Coulomb ``friction`` μ with the spheres."""
+    """A rigid plane through ``point`` [m] with unit ``normal`` pointing into the specimen,
+    translating at ``velocity`` [m/s]; Coulomb ``friction`` μ with the spheres.
+
+    ``inner_radius`` / ``outer_radius`` [m] restrict it to an annulus (or a disc, inner 0)
+    centred on ``point``: a sphere touches it only where its contact point lies at a distance
+    in [inner, outer] from the centre (a piston, or a plate with a hole). Default: infinite.
+    """
 
     point: np.ndarray
     normal: np.ndarray
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
     friction: float = 0.1
     name: str = "wall"
+    inner_radius: float = 0.0
+    outer_radius: float = np.inf
 
     def __post_init__(self) -> None:
         self.point = np.asarray(self.point, dtype=np.float64).copy()
@@ -34,6 +41,8 @@ class WallSet:
         self.normal = np.array([w.normal for w in self.walls], dtype=np.float64).reshape(nw, 3)
         self.velocity = np.array([w.velocity for w in self.walls], dtype=np.float64).reshape(nw, 3)
         self.friction = np.array([w.friction for w in self.walls], dtype=np.float64)
+        self.radii = np.array([[w.inner_radius, w.outer_radius] for w in self.walls],
+                              dtype=np.float64).reshape(nw, 2)
         self.history = np.zeros((n_particles, nw, 3))
         self.contact_force = np.zeros((n_particles, nw, 3))
         self.displacement = np.zeros((nw, 3))

@@ -1,0 +1,58 @@
+"""Brazilian tensile test (seed §4.2): the cylinder (axis z, Ø100 × 200 mm) lies between two
+plates normal to x that close at ``loading.velocity`` (0.1 m/s) across a diameter. The splitting
+stress is σ = f/(π R L) (seed Eq. 7) with f the plate force, R the radius, L the length."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..walls.plane import PlaneWall
+from .loadtest import LoadTest
+
+
+def splitting_stress(force: float, radius: float, length: float) -> float:
+    """σ = f / (π R L) [Pa] (seed Eq. 7): the tensile stress at the centre of a disc of radius R
+    and thickness L loaded by two opposite line loads f."""
+    return force / (math.pi * radius * length)
+
+
+class BTS(LoadTest):
+    name = "bts"
+    columns = ("step", "time", "strain", "stress", "broken_bonds", "kinetic_energy")
+
+    def walls(self, specimen, packing):
+        p = specimen.particles
+        v = self.cfg["loading"]["velocity"]
+        mu = self.cfg["contact"]["wall_friction"]
+        xlo = float(np.min(p.x[:, 0] - p.r))
+        xhi = float(np.max(p.x[:, 0] + p.r))
+        self.width = xhi - xlo
+        self.radius = 0.5 * self.cfg["specimen"]["diameter"]
+        self.length = self.cfg["specimen"]["height"]
+        return [PlaneWall([xlo, 0, 0], [1, 0, 0], [0.5 * v, 0, 0], mu, "left"),
+                PlaneWall([xhi, 0, 0], [-1, 0, 0], [-0.5 * v, 0, 0], mu, "right")]
+
+    def load(self, sim) -> float:
+        reac = sim.reactions
+        force = 0.5 * (-reac[0, 0] + reac[1, 0])
+        return splitting_stress(force, self.radius, self.length)
+
+    def strain(self, sim) -> float:
+        disp = sim.walls.displacement
+        return (disp[0, 0] - disp[1, 0]) / self.width
+
+    def summarize(self, sim, history) -> dict:
+        out = {"peak_stress": self.peak}
+        out.update(self.summarize_peak(history))
+        self._sim = sim
+        return out
+
+    def plot(self, history, path) -> None:
+        from ..plots import curve
+
+        curve(history["time"] * 1e3, history["stress"] / 1e6, "time [ms]", "σ = f/(πRL) [MPa]",
+              "BTS: splitting stress vs time", path,
+              band=[v / 1e6 for v in self.band()] if self.band() else None,
+              band_label=self.cfg["experiment"]["label"])
+        self.damage_plot(self._sim, path.with_name("bts_damage.png"), normal_axis=2)

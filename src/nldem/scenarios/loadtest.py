@@ -1,0 +1,77 @@
+"""Shared machinery of the displacement-controlled laboratory tests (UCS, BTS, shear).
+
+Peak tracking and the stop rule: the run ends when, after the peak, the load has fallen below
+``stop.drop_fraction`` of it (with at least one broken bond, so that start-up noise cannot end
+it), or when ``stop.max_strain`` / ``stop.max_time`` is reached.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import Scenario
+
+
+class LoadTest(Scenario):
+    load_column = "stress"
+
+    def start(self, sim) -> None:
+        self.peak = 0.0
+        self.peak_time = 0.0
+        self.peak_step = 0
+        self.peak_strain = 0.0
+
+    def load(self, sim) -> float:
+        raise NotImplementedError
+
+    def strain(self, sim) -> float:
+        raise NotImplementedError
+
+    def record(self, sim) -> dict:
+        value = self.load(sim)
+        eps = self.strain(sim)
+        if value > self.peak:
+            self.peak, self.peak_time, self.peak_step, self.peak_strain = value, sim.time, sim.step_count, eps
+        self._last = value
+        self._last_strain = eps
+        return {"step": sim.step_count, "time": sim.time, "strain": eps, self.load_column: value,
+                "broken_bonds": sim.broken_bonds, "kinetic_energy": sim.kinetic_energy()}
+
+    def should_stop(self, sim, history) -> bool:
+        if self._last_strain >= self.cfg["stop"]["max_strain"]:
+            return True
+        dropped = self._last < self.cfg["stop"]["drop_fraction"] * self.peak
+        return bool(dropped and self.peak > 0 and sim.broken_bonds > 0 and sim.time > self.peak_time)
+
+    def progress_text(self, row) -> str:
+        v = row[self.load_column]
+        unit = "MPa" if self.load_column == "stress" else "kN"
+        scale = 1e-6 if self.load_column == "stress" else 1e-3
+        return f"t={row['time'] * 1e3:.3f} ms load={v * scale:.2f} {unit} broken={row['broken_bonds']}"
+
+    def band(self):
+        e = self.cfg["experiment"]
+        vals = [v for v in (e["low"], e["high"]) if v > 0]
+        return vals or None
+
+    def summarize_peak(self, history) -> dict:
+        stopped = "drop" if self._last < self.cfg["stop"]["drop_fraction"] * self.peak else "limit"
+        return {"peak_time": self.peak_time, "peak_strain": self.peak_strain, "stopped_by": stopped}
+
+    def damage_plot(self, sim, path, normal_axis=1) -> None:
+        from ..plots import damage_slice
+
+        p, b = sim.p, sim.b
+        broken = np.bincount(b.i, 1 - b.intact, minlength=p.n) + np.bincount(b.j, 1 - b.intact, minlength=p.n)
+        total = np.bincount(b.i, minlength=p.n) + np.bincount(b.j, minlength=p.n)
+        damage = broken / np.maximum(total, 1)
+        damage_slice(p.x, p.r, damage, path, normal_axis=normal_axis, title=f"{self.name}: damage in the mid-plane")
+
+
+def linear_fit(x, y, lo, hi, yref):
+    """Slope of y(x) over the points with lo·yref ≤ y ≤ hi·yref on the rising branch."""
+    sel = (y >= lo * yref) & (y <= hi * yref)
+    if sel.sum() < 3:
+        return math.nan
+    return float(np.polyfit(x[sel], y[sel], 1)[0])

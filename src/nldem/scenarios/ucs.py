@@ -1,0 +1,72 @@
+"""Uniaxial compression (seed §4.1): Ø100 × 200 mm cylinder between two plates closing at
+``loading.velocity`` (0.05 m/s). Stress = mean plate force / cross-section π D²/4, strain = plate
+approach / initial length. Apparent E is the slope of the pre-peak curve between 10% and 50% of
+the peak stress; ν the ratio of the mid-height radial and axial strains over the same range."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import plates_z
+from .elastic import axial_and_radial_strain
+from .loadtest import LoadTest, linear_fit
+
+FIT_RANGE = (0.1, 0.5)  # fraction of the peak stress used for apparent E and ν
+
+
+class UCS(LoadTest):
+    name = "ucs"
+    columns = ("step", "time", "strain", "stress", "broken_bonds", "kinetic_energy",
+               "axial_strain_mid", "radial_strain_mid")
+
+    def walls(self, specimen, packing):
+        p = specimen.particles
+        walls, self.length = plates_z(p.x, p.r, self.cfg["contact"]["wall_friction"],
+                                      self.cfg["loading"]["velocity"])
+        d = self.cfg["specimen"]["diameter"]
+        self.area = math.pi * d * d / 4.0
+        return walls
+
+    def load(self, sim) -> float:
+        reac = sim.reactions
+        return 0.5 * (-reac[0, 2] + reac[1, 2]) / self.area
+
+    def strain(self, sim) -> float:
+        disp = sim.walls.displacement
+        return (disp[0, 2] - disp[1, 2]) / self.length
+
+    def record(self, sim) -> dict:
+        row = super().record(sim)
+        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
+        row["axial_strain_mid"] = -ezz
+        row["radial_strain_mid"] = err
+        return row
+
+    def summarize(self, sim, history) -> dict:
+        k = int(np.argmax(history["stress"]))
+        pre = slice(0, k + 1)
+        s, e = history["stress"][pre], history["strain"][pre]
+        lo, hi = FIT_RANGE
+        young = linear_fit(e, s, lo, hi, self.peak)
+        sel = (s >= lo * self.peak) & (s <= hi * self.peak)
+        if sel.sum() >= 3:
+            ea = history["axial_strain_mid"][pre][sel]
+            er = history["radial_strain_mid"][pre][sel]
+            nu = float(np.polyfit(ea, er, 1)[0])
+            young_mid = float(np.polyfit(ea, s[sel], 1)[0])
+        else:
+            nu = young_mid = math.nan
+        out = {"peak_stress": self.peak, "young_modulus": young, "poisson_ratio": nu,
+               "young_modulus_mid_strain": young_mid, "fit_range_of_peak": list(FIT_RANGE)}
+        out.update(self.summarize_peak(history))
+        self._sim = sim
+        return out
+
+    def plot(self, history, path) -> None:
+        from ..plots import curve
+
+        curve(history["strain"], history["stress"] / 1e6, "axial strain [-]", "axial stress [MPa]",
+              "UCS: stress vs strain", path, band=[v / 1e6 for v in self.band()] if self.band() else None,
+              band_label=self.cfg["experiment"]["label"])
+        self.damage_plot(self._sim, path.with_name("ucs_damage.png"), normal_axis=1)
