@@ -12,7 +12,8 @@ One step of :meth:`Simulation.step`, in this order (the only place it is written
 6. gather bond and contact forces, torques and stress moments into particles (CSR, race-free);
 7. wall contacts (added per particle) and the wall reactions;
 8. stress tensor: σ = sym(Σ F⊗l / V), skin particles take an interior tensor;
-9. integrate (symplectic Euler, optional local damping);
+9. integrate (symplectic Euler, damping semi-implicit in each particle's own velocity,
+   optional local damping);
 10. observers (history, output) are called by :meth:`run`.
 """
 from __future__ import annotations
@@ -88,6 +89,9 @@ class Simulation:
         self.bptr, self.bent = incidence(particles.n, bonds.i, bonds.j)
         nb = bonds.nb
         self.fdamp = np.zeros((nb, 3))
+        self.cdamp = np.zeros((nb, 2))
+        self.dmat = np.zeros((particles.n, 6))  # damping matrices (see integrate._kernels)
+        self.rmat = np.zeros((particles.n, 6))
         self.branch = 0.5 * (bonds.d0 + particles.r[bonds.i] - particles.r[bonds.j])
         self.dist = bonds.d0.copy()
         self.sraw = np.zeros((particles.n, 3, 3))
@@ -100,8 +104,8 @@ class Simulation:
         self.walls.move(self.dt)                                       # 1
         self.compute_forces()                                          # 2-8
         p = self.p
-        symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, self.dt,  # 9
-                         self.local_damping, self.gravity)
+        symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, self.dmat, self.rmat,  # 9
+                         self.dt, self.local_damping, self.gravity)
         self.step_count += 1
         self.time += self.dt
 
@@ -114,15 +118,17 @@ class Simulation:
             self._check_failure()
         bond_forces(p.x, p.v, p.w, p.r, p.m, p.sigma, b.i, b.j, b.d0, b.area,   # 4
                     b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
-                    b.force, self.fdamp, b.torque_i, b.torque_j, self.branch, self.dist,
-                    self.law, dt)
-        gather(self.bptr, self.bent, b.i, b.force, self.fdamp, b.torque_i, b.torque_j,  # 6
-               b.normal, self.branch, self.dist, p.f, p.t, self.sraw, True)
+                    b.force, self.fdamp, self.cdamp, b.torque_i, b.torque_j, self.branch,
+                    self.dist, self.law, dt)
+        gather(self.bptr, self.bent, b.i, b.force, self.fdamp, self.cdamp, b.torque_i,  # 6
+               b.torque_j, b.normal, self.branch, self.dist, p.f, p.t, self.sraw, self.dmat,
+               self.rmat, True)
         if self.contacts is not None:                                  # 5 + 6
-            self.contacts.forces(p, self.law, dt, self.sraw)
+            self.contacts.forces(p, self.law, dt, self.sraw, self.dmat, self.rmat)
         if len(w):                                                     # 7
             wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction, w.radii,
-                        w.history, w.contact_force, p.f, p.t, self.sraw, self.law, dt)
+                        w.history, w.contact_force, p.f, p.t, self.sraw, self.dmat, self.rmat,
+                        self.law, dt)
             reac = w.reactions()
             self.work -= float(np.sum(reac * w.velocity)) * dt
             self._last_reactions = reac

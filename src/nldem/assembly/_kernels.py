@@ -15,10 +15,15 @@ from numba import njit, prange
 
 
 @njit(parallel=True, cache=True)
-def gather(ptr, ent, bi, force, fdamp, torque_i, torque_j, normal, branch, dist,
-           f, t, sraw, init):
-    """Add interaction forces, torques and stress moments into rows of f, t, sraw
-    (zeroing them first when ``init``)."""
+def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch, dist,
+           f, t, sraw, dmat, rmat, init):
+    """Add interaction forces, torques and stress moments into rows of f, t, sraw, and the
+    damping matrices into dmat / rmat (zeroing them first when ``init``).
+
+    dmat[p] = Σ c_t I + (c_n − c_t) n⊗n (translational damping of p by its contacts) and
+    rmat[p] = Σ c_t a_p² (I − n⊗n) (rotational), stored as (xx, yy, zz, xy, yz, xz): the
+    integrator uses them to treat the damping force implicitly in p's own velocity.
+    """
     n = ptr.shape[0] - 1
     for p in prange(n):
         if init:
@@ -27,6 +32,9 @@ def gather(ptr, ent, bi, force, fdamp, torque_i, torque_j, normal, branch, dist,
                 t[p, c] = 0.0
                 for e in range(3):
                     sraw[p, c, e] = 0.0
+            for c in range(6):
+                dmat[p, c] = 0.0
+                rmat[p, c] = 0.0
         for k in range(ptr[p], ptr[p + 1]):
             b = ent[k]
             if bi[b] == p:
@@ -42,6 +50,26 @@ def gather(ptr, ent, bi, force, fdamp, torque_i, torque_j, normal, branch, dist,
             for c in range(3):
                 for e in range(3):
                     sraw[p, c, e] -= a * force[b, c] * normal[b, e]
+            cn = cdamp[b, 0]
+            ct = cdamp[b, 1]
+            if cn != 0.0 or ct != 0.0:
+                nx = normal[b, 0]
+                ny = normal[b, 1]
+                nz = normal[b, 2]
+                dc = cn - ct
+                rc = ct * a * a
+                dmat[p, 0] += ct + dc * nx * nx
+                dmat[p, 1] += ct + dc * ny * ny
+                dmat[p, 2] += ct + dc * nz * nz
+                dmat[p, 3] += dc * nx * ny
+                dmat[p, 4] += dc * ny * nz
+                dmat[p, 5] += dc * nx * nz
+                rmat[p, 0] += rc * (1.0 - nx * nx)
+                rmat[p, 1] += rc * (1.0 - ny * ny)
+                rmat[p, 2] += rc * (1.0 - nz * nz)
+                rmat[p, 3] -= rc * nx * ny
+                rmat[p, 4] -= rc * ny * nz
+                rmat[p, 5] -= rc * nx * nz
 
 
 @njit(parallel=True, cache=True)

@@ -20,7 +20,8 @@ A broken bond is a frictional contact: no tension (F_n ≥ 0, zero when δ ≤ 0
 compression, |F_t| ≤ μ F_n, no moments, no extra shear force.
 
 The kernel writes per bond the elastic force on i (used by the stress tensor), the damping force
-on i, and the torques on i and on j; the particle loop in ``nldem.assembly`` gathers them.
+on i and its coefficients (c_n, c_t) — the integrator treats the damping semi-implicitly — and
+the torques on i and on j; the particle loop in ``nldem.assembly`` gathers them.
 """
 from __future__ import annotations
 
@@ -35,8 +36,8 @@ from ..material import GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TO
 
 @njit(parallel=True, cache=True)
 def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
-                normal, ft, fx, moment, force, fdamp, torque_i, torque_j, branch, dist,
-                law, dt):
+                normal, ft, fx, moment, force, fdamp, cdamp, torque_i, torque_j, branch,
+                dist, law, dt):
     """Evaluate every bond once (prange over bonds; each iteration writes only bond b's slots)."""
     nu = law[NU]
     poisson = law[POISSON_ON]
@@ -195,6 +196,8 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         fdtx = -damp * ct * dvtx
         fdty = -damp * ct * dvty
         fdtz = -damp * ct * dvtz
+        cdamp[b, 0] = damp * cn
+        cdamp[b, 1] = damp * ct
         fdamp[b, 0] = fdnx + fdtx
         fdamp[b, 1] = fdny + fdty
         fdamp[b, 2] = fdnz + fdtz

@@ -23,7 +23,7 @@ from ..material import GAMMA, HERTZ, MU, NU, SHEAR_MOD, YOUNG
 
 
 @njit(parallel=True, cache=True)
-def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, torque_i, torque_j,
+def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torque_i, torque_j,
                    branch, dist, law, dt):
     young = law[YOUNG]
     gmod = law[SHEAR_MOD]
@@ -47,6 +47,8 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, torque_i, to
         branch[c] = ai
         dist[c] = d
         if ov <= 0.0:
+            cdamp[c, 0] = 0.0
+            cdamp[c, 1] = 0.0
             for k in range(3):
                 ft[c, k] = 0.0
                 force[c, k] = 0.0
@@ -119,6 +121,8 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, torque_i, to
         fdn = -cn * dvn
         # no clamp: the linear dashpot's e(γ) relation (e = 0 ⇒ γ = 1) assumes none;
         # clamping the pull would let a critically damped sphere leave at ~e⁻² of its speed
+        cdamp[c, 0] = cn
+        cdamp[c, 1] = ct
         fdamp[c, 0] = fdn * nx - ct * dvtx
         fdamp[c, 1] = fdn * ny - ct * dvty
         fdamp[c, 2] = fdn * nz - ct * dvtz

@@ -37,6 +37,7 @@ class ContactSet:
         self.normal = np.zeros((k, 3))
         self.force = np.zeros((k, 3))
         self.fdamp = np.zeros((k, 3))
+        self.cdamp = np.zeros((k, 2))
         self.torque_i = np.zeros((k, 3))
         self.torque_j = np.zeros((k, 3))
         self.branch = np.zeros(k)
@@ -71,15 +72,16 @@ class ContactSet:
         if self.xref is None or max_displacement_sq(p.x, self.xref) > (0.5 * self.skin) ** 2:
             self.rebuild(p.x, p.r)
 
-    def forces(self, p, law, dt, sraw) -> None:
+    def forces(self, p, law, dt, sraw, dmat, rmat) -> None:
         """Contact kernel, then gather into p.f, p.t and the stress moments (added)."""
         if len(self.i) == 0:
             return
         contact_forces(p.x, p.v, p.w, p.r, p.m, self.i, self.j, self.ft, self.normal,
-                       self.force, self.fdamp, self.torque_i, self.torque_j, self.branch,
-                       self.dist, law, dt)
-        gather(self.ptr, self.ent, self.i, self.force, self.fdamp, self.torque_i, self.torque_j,
-               self.normal, self.branch, self.dist, p.f, p.t, sraw, False)
+                       self.force, self.fdamp, self.cdamp, self.torque_i, self.torque_j,
+                       self.branch, self.dist, law, dt)
+        gather(self.ptr, self.ent, self.i, self.force, self.fdamp, self.cdamp, self.torque_i,
+               self.torque_j, self.normal, self.branch, self.dist, p.f, p.t, sraw, dmat, rmat,
+               False)
 
     @property
     def active(self) -> int:

@@ -1,7 +1,21 @@
-"""Symplectic Euler with optional Cundall local damping (DESIGN §1.12).
+"""Symplectic Euler with viscous damping made stable by a partly implicit treatment, and
+optional Cundall local damping (DESIGN §1.12).
 
-v ← v + Δt (F − α |F| sgn v)/m + Δt g ; x ← x + Δt v ; ω ← ω + Δt (T − α |T| sgn ω)/I, with α the local
-damping coefficient (0 = off). Scalar inertia I (spheres).
+Explicit damping forces F_d = −Σ_c C_c (v_i − v_j) limit the time step once a particle has many
+critically damped contacts: stability needs a = Δt λ(D_i)/m < 2, with D_i = Σ_c C_c the
+particle's damping matrix (gathered with the forces). Only the excess over a_lim = 1 is taken
+at the new time level, in the particle's own velocity:
+
+    (m I + Δt θ D_i) v_i⁺ = m v_i + Δt (F_i + θ D_i v_i)  ⇔  v_i⁺ = v_i + Δt (m I + Δt θ D_i)⁻¹ F_i
+
+with θ = max(0, 1 − a_lim m / (Δt g_i)), g_i ≥ λ_max(D_i) a Gershgorin bound, and F_i the total
+force (elastic + damping at the old velocity + gravity m g). The explicit remainder has a ≤ a_lim,
+and the implicit part is unconditionally stable (one damper: the relative velocity is multiplied
+by (1 − a)/(1 + a)). With a small enough time step θ = 0 and the scheme is plain symplectic
+Euler; otherwise the implicit part adds Δt θ D to the inertia of accelerating rigid motion (a
+mass-scaling effect, harmless in quasi-static tests). Statics are unchanged. Rotations likewise
+with I_i and the rotational damping matrix. Then x ← x + Δt v⁺.
+Local damping: F ← F − α |F| sgn v, component-wise, before the solve.
 """
 from __future__ import annotations
 
@@ -9,22 +23,72 @@ import math
 
 from numba import njit, prange
 
+A_LIM = 0.5  # largest explicit damping number Δt λ(D)/m kept explicit (stable below 2)
+
+
+@njit(cache=True, inline="always")
+def _solve_sym(a, dxx, dyy, dzz, dxy, dyz, dxz, bx, by, bz):
+    """Solve (a I + D) y = b for symmetric D (stored xx, yy, zz, xy, yz, xz) by cofactors."""
+    m00 = a + dxx
+    m11 = a + dyy
+    m22 = a + dzz
+    c00 = m11 * m22 - dyz * dyz
+    c01 = dxz * dyz - dxy * m22
+    c02 = dxy * dyz - m11 * dxz
+    c11 = m00 * m22 - dxz * dxz
+    c12 = dxy * dxz - m00 * dyz
+    c22 = m00 * m11 - dxy * dxy
+    det = m00 * c00 + dxy * c01 + dxz * c02
+    inv = 1.0 / det
+    return ((c00 * bx + c01 * by + c02 * bz) * inv,
+            (c01 * bx + c11 * by + c12 * bz) * inv,
+            (c02 * bx + c12 * by + c22 * bz) * inv)
+
+
+@njit(cache=True, inline="always")
+def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
+    """θ = max(0, 1 − A_LIM m / (Δt g)), g = Gershgorin bound of the damping matrix."""
+    g = max(abs(dxx) + abs(dxy) + abs(dxz), abs(dyy) + abs(dxy) + abs(dyz),
+            abs(dzz) + abs(dxz) + abs(dyz))
+    if dt * g <= A_LIM * mass:
+        return 0.0
+    return 1.0 - A_LIM * mass / (dt * g)
+
 
 @njit(parallel=True, cache=True)
-def symplectic_euler(x, v, w, f, t, m, inertia, dt, alpha, gravity):
+def symplectic_euler(x, v, w, f, t, m, inertia, dmat, rmat, dt, alpha, gravity):
     n = x.shape[0]
     for i in prange(n):
-        im = dt / m[i]
-        ii = dt / inertia[i]
-        for c in range(3):
-            fc = f[i, c]
-            tc = t[i, c]
-            if alpha != 0.0:
-                fc -= alpha * abs(fc) * math.copysign(1.0, v[i, c]) if v[i, c] != 0.0 else 0.0
-                tc -= alpha * abs(tc) * math.copysign(1.0, w[i, c]) if w[i, c] != 0.0 else 0.0
-            v[i, c] += fc * im + gravity[c] * dt
-            x[i, c] += v[i, c] * dt
-            w[i, c] += tc * ii
+        fx = f[i, 0] + m[i] * gravity[0]
+        fy = f[i, 1] + m[i] * gravity[1]
+        fz = f[i, 2] + m[i] * gravity[2]
+        tx = t[i, 0]
+        ty = t[i, 1]
+        tz = t[i, 2]
+        if alpha != 0.0:
+            fx -= alpha * abs(fx) * math.copysign(1.0, v[i, 0]) if v[i, 0] != 0.0 else 0.0
+            fy -= alpha * abs(fy) * math.copysign(1.0, v[i, 1]) if v[i, 1] != 0.0 else 0.0
+            fz -= alpha * abs(fz) * math.copysign(1.0, v[i, 2]) if v[i, 2] != 0.0 else 0.0
+            tx -= alpha * abs(tx) * math.copysign(1.0, w[i, 0]) if w[i, 0] != 0.0 else 0.0
+            ty -= alpha * abs(ty) * math.copysign(1.0, w[i, 1]) if w[i, 1] != 0.0 else 0.0
+            tz -= alpha * abs(tz) * math.copysign(1.0, w[i, 2]) if w[i, 2] != 0.0 else 0.0
+        th = dt * _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
+                                     dmat[i, 3], dmat[i, 4], dmat[i, 5])
+        ax, ay, az = _solve_sym(m[i], th * dmat[i, 0], th * dmat[i, 1], th * dmat[i, 2],
+                                th * dmat[i, 3], th * dmat[i, 4], th * dmat[i, 5], fx, fy, fz)
+        tr = dt * _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
+                                     rmat[i, 3], rmat[i, 4], rmat[i, 5])
+        bx, by, bz = _solve_sym(inertia[i], tr * rmat[i, 0], tr * rmat[i, 1], tr * rmat[i, 2],
+                                tr * rmat[i, 3], tr * rmat[i, 4], tr * rmat[i, 5], tx, ty, tz)
+        v[i, 0] += ax * dt
+        v[i, 1] += ay * dt
+        v[i, 2] += az * dt
+        w[i, 0] += bx * dt
+        w[i, 1] += by * dt
+        w[i, 2] += bz * dt
+        x[i, 0] += v[i, 0] * dt
+        x[i, 1] += v[i, 1] * dt
+        x[i, 2] += v[i, 2] * dt
 
 
 @njit(parallel=True, cache=True)

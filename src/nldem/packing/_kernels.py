@@ -14,8 +14,7 @@ from numba import njit, prange
 NCHUNK = 64
 
 
-@njit(parallel=True, cache=True)
-def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
+def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
     """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats."""
     n = x.shape[0]
     for i in prange(n):
@@ -59,7 +58,7 @@ def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
         n_cont[i] = nc
 
 
-@njit(parallel=True, cache=True)
+@njit(cache=True)
 def fire_dots(v, f):
     """(P = sum f.v, sum v.v, sum f.f, max |f|^2) with a fixed chunking (deterministic)."""
     n = v.shape[0]
@@ -68,7 +67,7 @@ def fire_dots(v, f):
     ff = np.zeros(NCHUNK)
     fm = np.zeros(NCHUNK)
     step = (n + NCHUNK - 1) // NCHUNK
-    for c in prange(NCHUNK):
+    for c in range(NCHUNK):
         a = c * step
         b = min(n, a + step)
         sp = 0.0
@@ -101,8 +100,7 @@ def fire_dots(v, f):
     return tp, tv, tf, tm
 
 
-@njit(parallel=True, cache=True)
-def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
+def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
     """One FIRE update. reset: v = 0 (after an uphill step); otherwise
     v = (1 - mix) v + coef f with coef = mix |v| / |f|. Then v += dt f, x += dt v with the step
     length capped at maxstep. Returns the largest squared displacement from x_ref."""
@@ -220,8 +218,7 @@ def _cell(p, lo, cell, dims):
     return (cx * dims[1] + cy) * dims[2] + cz
 
 
-@njit(parallel=True, cache=True)
-def count_close(x, r, start, nbr, gap_max):
+def _count_close(x, r, start, nbr, gap_max):
     """Per particle: number of Verlet neighbours with gap d - r_i - r_j <= gap_max."""
     n = x.shape[0]
     z = np.zeros(n, dtype=np.int64)
@@ -236,3 +233,30 @@ def count_close(x, r, start, nbr, gap_max):
                 c += 1
         z[i] = c
     return z
+
+
+# Each per-particle kernel exists twice: parallel (prange) and serial (prange acts as range).
+# Small systems use the serial one: on a busy 2-core machine the per-step barrier of a parallel
+# region costs more than the work below ~50k particles. Results are identical either way.
+PAR_MIN = 50_000
+_pair_forces_par = njit(parallel=True, cache=True)(_pair_forces)
+_pair_forces_ser = njit(cache=True)(_pair_forces)
+_fire_move_par = njit(parallel=True, cache=True)(_fire_move)
+_fire_move_ser = njit(cache=True)(_fire_move)
+_count_close_par = njit(parallel=True, cache=True)(_count_close)
+_count_close_ser = njit(cache=True)(_count_close)
+
+
+def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
+    k = _pair_forces_par if len(r) >= PAR_MIN else _pair_forces_ser
+    return k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
+
+
+def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
+    k = _fire_move_par if len(x) >= PAR_MIN else _fire_move_ser
+    return k(x, v, f, x_ref, dt, mix, coef, reset, maxstep)
+
+
+def count_close(x, r, start, nbr, gap_max):
+    k = _count_close_par if len(r) >= PAR_MIN else _count_close_ser
+    return k(x, r, start, nbr, gap_max)

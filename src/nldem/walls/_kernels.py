@@ -21,7 +21,7 @@ from ..material import GAMMA, HERTZ, NU, SHEAR_MOD, YOUNG
 
 
 @njit(parallel=True, cache=True)
-def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, law, dt):
+def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, dmat, rmat, law, dt):
     nwall = wp.shape[0]
     n = x.shape[0]
     young = law[YOUNG]
@@ -106,6 +106,21 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, law, 
             t[i, 0] += qx
             t[i, 1] += qy
             t[i, 2] += qz
+            # damping matrices for the semi-implicit integrator (see nldem.assembly.gather)
+            dc = cn - ct
+            rc = ct * h * h
+            dmat[i, 0] += ct + dc * nx * nx
+            dmat[i, 1] += ct + dc * ny * ny
+            dmat[i, 2] += ct + dc * nz * nz
+            dmat[i, 3] += dc * nx * ny
+            dmat[i, 4] += dc * ny * nz
+            dmat[i, 5] += dc * nx * nz
+            rmat[i, 0] += rc * (1.0 - nx * nx)
+            rmat[i, 1] += rc * (1.0 - ny * ny)
+            rmat[i, 2] += rc * (1.0 - nz * nz)
+            rmat[i, 3] -= rc * nx * ny
+            rmat[i, 4] -= rc * ny * nz
+            rmat[i, 5] -= rc * nx * nz
             sraw[i, 0, 0] += ex * lx
             sraw[i, 0, 1] += ex * ly
             sraw[i, 0, 2] += ex * lz
