@@ -12,7 +12,20 @@ def _run(args) -> int:
     from .scenarios.runner import run
 
     summary = run(args.scenario, args.set, out_dir=args.out, quiet=args.quiet,
-                  overwrite=args.overwrite)
+                  overwrite=args.overwrite, checkpoint_every=args.checkpoint_every)
+    return _report(args, summary)
+
+
+def _resume(args) -> int:
+    from .scenarios.runner import run
+
+    summary = run(None, out_dir=args.dir, quiet=args.quiet, resume=True,
+                  checkpoint_every=args.checkpoint_every)
+    args.out = args.dir
+    return _report(args, summary)
+
+
+def _report(args, summary) -> int:
     if not args.quiet:
         keys = [k for k in ("scenario", "particles", "bonds", "steps", "young_modulus",
                             "poisson_ratio", "peak_stress", "peak_force", "broken_bonds",
@@ -35,7 +48,14 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="nldem-run", help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bar or report")
     r.add_argument("--overwrite", action="store_true", help="allow a non-empty output directory")
+    r.add_argument("--checkpoint-every", type=float, default=0.0, metavar="SECONDS",
+                   help="write a checkpoint every SECONDS of wall-clock time (resume with `nldem resume DIR`)")
     r.set_defaults(func=_run)
+    rs = sub.add_parser("resume", help="continue an interrupted run from its checkpoint")
+    rs.add_argument("dir")
+    rs.add_argument("--quiet", action="store_true")
+    rs.add_argument("--checkpoint-every", type=float, default=0.0, metavar="SECONDS")
+    rs.set_defaults(func=_resume)
     try:
         from .packing.cli import register
     except ImportError:  # pragma: no cover
@@ -46,9 +66,14 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from .scenarios.runner import Interrupted
+
     args = parser().parse_args(argv)
     try:
         return args.func(args)
+    except Interrupted as exc:
+        print(f"nldem: {exc}", file=sys.stderr)
+        return 130
     except NldemError as exc:
         print(f"nldem: error: {exc}", file=sys.stderr)
         return 2

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import ConfigError, NldemError
 from ..io.atomic import prepare_output_dir
 from ..io.config import dump_config, load_config
 from ..io.history import HistoryWriter
@@ -80,66 +81,44 @@ def write_frame(vtk: VtkSeries, sim: Simulation) -> None:
     vtk.write_bonds(sim.time, p.x, b.i, b.j, {"intact": b.intact, "area": b.area})
 
 
-def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=False) -> dict:
-    """Run a scenario (built-in name, TOML path or dict, plus ``KEY=VALUE`` overrides) and write
-    its outputs into ``out_dir``; return the summary."""
-    cfg = load_config(source, overrides)
-    out = prepare_output_dir(out_dir, overwrite=overwrite)
-    dump_config(cfg, out / "config.toml")
-    threads = set_threads(cfg["solver"]["threads"])
-    t_setup = time.perf_counter()
-    scen, sim, extra = build(cfg)
-    setup_s = time.perf_counter() - t_setup
-    spec = extra["specimen"]
-    hist = HistoryWriter(out / "history.csv", scen.columns)
-    vtk = VtkSeries(out, prefix=scen.name)
-    every = cfg["output"]["history_every"]
-    t_max = scen.max_time()
-    max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
-    est_steps = int(min(max_steps, np.ceil(t_max / sim.dt)))
-    frames = cfg["output"]["vtk_frames"]
-    frame_every = max(1, est_steps // frames) if frames > 0 else 0
-    progress = None
-    if cfg["output"]["progress"] and not quiet:
-        from tqdm import tqdm
+class _Signals:
+    """SIGINT/SIGTERM set a flag; the loop then writes a checkpoint and a partial summary."""
 
-        progress = tqdm(total=est_steps, unit="step", desc=scen.name, leave=False, mininterval=1.0,
-                        miniters=max(1, 200 // every) * every)
-    if frames > 0:
-        write_frame(vtk, sim)
-    t0 = time.perf_counter()
-    rows = {c: [] for c in scen.columns}
-    while True:
-        sim.run(every)
-        row = scen.record(sim)
-        hist.append(row)
-        for c in scen.columns:
-            rows[c].append(row.get(c, np.nan))
-        if frame_every and sim.step_count % frame_every < every:
-            write_frame(vtk, sim)
-        if progress is not None:
-            progress.update(every)
-            if sim.step_count % (50 * every) < every:
-                progress.set_postfix_str(scen.progress_text(row) if hasattr(scen, "progress_text") else "", refresh=False)
-        arrays = {c: np.asarray(v) for c, v in rows.items()}
-        if (scen.should_stop(sim, arrays) or sim.time >= t_max or sim.step_count >= max_steps):
-            break
-        if not np.isfinite(sim.p.x).all():
-            from ..errors import InstabilityError
+    def __init__(self):
+        self.caught = None
+        self._old = {}
 
-            raise InstabilityError(
-                f"non-finite positions at step {sim.step_count} (time step {sim.dt:.3g} s, "
-                f"critical estimate {sim.critical_time_step:.3g} s): reduce solver.safety_factor")
-    wall = time.perf_counter() - t0
-    if progress is not None:
-        progress.close()
-    hist.close()
-    if frames > 0:
-        write_frame(vtk, sim)
-    history = {c: np.asarray(v) for c, v in rows.items()}
+    def __enter__(self):
+        import signal
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handle)
+            except ValueError:  # not the main thread: no handlers
+                pass
+        return self
+
+    def _handle(self, signum, frame):
+        import signal
+
+        self.caught = signal.Signals(signum).name
+
+    def __exit__(self, *exc):
+        import signal
+
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+
+class Interrupted(NldemError):
+    """The run was stopped by a signal after writing a checkpoint and a partial summary."""
+
+
+def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True) -> dict:
     p, b = sim.p, sim.b
-    summary = {
-        "scenario": scen.name, "complete": True,
+    return {
+        "scenario": scen.name, "complete": complete,
         "particles": p.n, "bonds": b.nb, "steps": sim.step_count, "time": sim.time,
         "time_step": sim.dt, "critical_time_step": sim.critical_time_step,
         "wall_time_s": wall, "setup_time_s": setup_s, "threads": threads,
@@ -150,6 +129,133 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
         "area_scale": spec.area_scale, "paper_volume_fraction": spec.paper_volume_fraction,
         "memory_per_bond_bytes": b.nbytes_per_bond(),
     }
+
+
+def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=False,
+        checkpoint_every: float = 0.0, resume: bool = False, stop_after_steps: int = 0) -> dict:
+    """Run a scenario (built-in name, TOML path or dict, plus ``KEY=VALUE`` overrides) and write
+    its outputs into ``out_dir``; return the summary.
+
+    checkpoint_every: wall-clock seconds between checkpoints (``checkpoint.npz``; 0 = only on
+    interruption or instability). resume: continue the run in ``out_dir`` from its checkpoint
+    (``source`` is then ignored: the resolved ``config.toml`` there is used).
+    stop_after_steps: stop (as if interrupted) after this many steps — for tests and scripts.
+    """
+    signals = _Signals().__enter__()  # from here on, SIGINT/SIGTERM only set a flag
+    try:
+        return _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
+                    stop_after_steps, signals)
+    finally:
+        signals.__exit__(None, None, None)
+
+
+def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
+         stop_after_steps, signals) -> dict:
+    from ..checkpoint import load_checkpoint, restore, save_checkpoint
+    from ..errors import InstabilityError
+    from ..monitor import Monitor
+
+    if resume:
+        out = Path(out_dir)
+        if not (out / "config.toml").is_file():
+            raise ConfigError(f"cannot resume {out}: no config.toml there")
+        cfg = load_config(out / "config.toml")
+        meta, arrays = load_checkpoint(out / "checkpoint.npz")
+    else:
+        cfg = load_config(source, overrides)
+        out = prepare_output_dir(out_dir, overwrite=overwrite)
+        dump_config(cfg, out / "config.toml")
+    threads = set_threads(cfg["solver"]["threads"])
+    t_setup = time.perf_counter()
+    scen, sim, extra = build(cfg)
+    rows = {c: [] for c in scen.columns}
+    if resume:
+        if meta["scenario"] != scen.name:
+            raise ConfigError(f"checkpoint is of scenario {meta['scenario']!r}, config of {scen.name!r}")
+        rows = restore(sim, scen, meta, arrays)
+    setup_s = time.perf_counter() - t_setup
+    spec = extra["specimen"]
+    hist = HistoryWriter(out / "history.csv", scen.columns)
+    for k in range(len(rows[scen.columns[0]])):
+        hist.append({c: rows[c][k] for c in scen.columns})
+    vtk = VtkSeries(out, prefix=scen.name)
+    every = cfg["output"]["history_every"]
+    t_max = scen.max_time()
+    max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
+    est_steps = int(min(max_steps, np.ceil(t_max / sim.dt)))
+    frames = cfg["output"]["vtk_frames"]
+    frame_every = max(1, est_steps // frames) if frames > 0 else 0
+    monitor = Monitor(sim)
+    progress = None
+    if cfg["output"]["progress"] and not quiet:
+        from tqdm import tqdm
+
+        progress = tqdm(total=est_steps, initial=sim.step_count, unit="step", desc=scen.name,
+                        leave=False, mininterval=1.0, miniters=max(1, 200 // every) * every)
+    if frames > 0 and not resume:
+        write_frame(vtk, sim)
+    ckpt = out / "checkpoint.npz"
+    good = None  # in-memory copy of the last state that passed the checks
+
+    def partial(reason: str, wall: float) -> dict:
+        hist.flush()
+        summ = _common_summary(scen, sim, spec, wall, setup_s, threads, complete=False)
+        summ["stopped_by"] = reason
+        write_summary(out / "summary.json", summ)
+        return summ
+
+    t0 = time.perf_counter()
+    t_ckpt = t0
+    steps_this_run = 0
+    if True:
+        while True:
+            sim.run(every)
+            steps_this_run += every
+            row = scen.record(sim)
+            hist.append(row)
+            for c in scen.columns:
+                rows[c].append(row.get(c, np.nan))
+            try:
+                monitor.check(sim)
+            except InstabilityError:
+                if good is not None:
+                    _restore_state(sim, good)
+                    save_checkpoint(ckpt, sim, scen, {c: v[:good["nrows"]] for c, v in rows.items()})
+                partial("instability", time.perf_counter() - t0)
+                if progress is not None:
+                    progress.close()
+                raise
+            if sim.step_count % (100 * every) < every:
+                good = _copy_state(sim, len(rows[scen.columns[0]]))
+            if frame_every and sim.step_count % frame_every < every:
+                write_frame(vtk, sim)
+            if progress is not None:
+                progress.update(every)
+                if sim.step_count % (50 * every) < every and hasattr(scen, "progress_text"):
+                    progress.set_postfix_str(scen.progress_text(row), refresh=False)
+            now = time.perf_counter()
+            if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
+                save_checkpoint(ckpt, sim, scen, rows)
+                hist.flush()
+                t_ckpt = now
+            if signals.caught or (stop_after_steps and steps_this_run >= stop_after_steps):
+                save_checkpoint(ckpt, sim, scen, rows)
+                if progress is not None:
+                    progress.close()
+                partial(f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
+                raise Interrupted(f"run interrupted ({signals.caught or 'step limit'}) at step "
+                                  f"{sim.step_count}, t = {sim.time:.6g} s; checkpoint written: "
+                                  f"continue with `nldem resume {out}`")
+            if scen.should_stop(sim, rows) or sim.time >= t_max or sim.step_count >= max_steps:
+                break
+    wall = time.perf_counter() - t0
+    if progress is not None:
+        progress.close()
+    hist.close()
+    if frames > 0:
+        write_frame(vtk, sim)
+    history = {c: np.asarray(v) for c, v in rows.items()}
+    summary = _common_summary(scen, sim, spec, wall, setup_s, threads)
     summary.update(scen.summarize(sim, history))
     if cfg["output"]["plot"]:
         scen.plot(history, out / f"{scen.name}.png")
@@ -159,3 +265,34 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
         atomic_savez(out / "break_events.npz", **sim.events.arrays())
     write_summary(out / "summary.json", summary)
     return summary
+
+
+def _copy_state(sim, nrows: int) -> dict:
+    """A deep copy of the arrays a restart needs (for "checkpoint of the last good state")."""
+    snap = {"p": {k: a.copy() for k, a in sim.p.arrays().items()},
+            "b": {k: a.copy() for k, a in sim.b.arrays().items()},
+            "w": {k: getattr(sim.walls, k).copy() for k in ("point", "velocity", "displacement",
+                                                              "history", "contact_force")},
+            "scalars": (sim.step_count, sim.time, sim.work), "nrows": nrows}
+    if sim.contacts is not None:
+        c = sim.contacts
+        snap["c"] = (c.i.copy(), c.j.copy(), c.ft.copy(), c.normal.copy(),
+                     None if c.xref is None else c.xref.copy(), c.rebuilds)
+    return snap
+
+
+def _restore_state(sim, snap: dict) -> None:
+    for k, a in snap["p"].items():
+        setattr(sim.p, k, a)
+    for k, a in snap["b"].items():
+        setattr(sim.b, k, a)
+    for k, a in snap["w"].items():
+        setattr(sim.walls, k, a)
+    sim.step_count, sim.time, sim.work = snap["scalars"]
+    if "c" in snap:
+        c = sim.contacts
+        i, j, ft, nrm, xref, reb = snap["c"]
+        c._alloc(i, j)
+        c.ft[:] = ft
+        c.normal[:] = nrm
+        c.xref, c.rebuilds = xref, reb

@@ -1,0 +1,113 @@
+"""Checkpoints: the whole dynamic state of a run in one ``.npz``, written atomically.
+
+Contents: every particle and bond array (positions, velocities, spin, stress tensors of the last
+step, spring and moment histories, intact flags…), the wall positions, velocities, displacements
+and contact histories, the unbonded-contact Verlet list with its histories, the step count, time
+and work, the break-event log, the scenario's own state (peak tracking…) and the history rows so
+far. The static set-up (packing, bonds, areas) is rebuilt from the resolved config, and the arrays
+saved here overwrite it, so a resumed run continues bit for bit (same thread count).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import NldemError
+from .io.atomic import atomic_savez
+
+FORMAT = 1
+
+
+class CheckpointError(NldemError):
+    """A checkpoint file is missing, corrupt or does not match the run."""
+
+
+def _scalars(obj, names):
+    return {k: getattr(obj, k) for k in names if hasattr(obj, k)}
+
+
+SCENARIO_STATE = ("peak", "peak_time", "peak_step", "peak_strain", "held", "_last", "_last_strain")
+
+
+def save_checkpoint(path, sim, scenario, rows: dict, extra: dict | None = None) -> Path:
+    """Write the run's dynamic state to ``path`` (atomic)."""
+    arrays = {}
+    for k, a in sim.p.arrays().items():
+        arrays[f"p_{k}"] = a
+    for k, a in sim.b.arrays().items():
+        arrays[f"b_{k}"] = a
+    w = sim.walls
+    for k in ("point", "velocity", "displacement", "history", "contact_force"):
+        arrays[f"w_{k}"] = getattr(w, k)
+    c = sim.contacts
+    if c is not None:
+        for k in ("i", "j", "ft", "normal"):
+            arrays[f"c_{k}"] = getattr(c, k)
+        arrays["c_xref"] = c.xref if c.xref is not None else np.zeros((0, 3))
+    for k, a in sim.events.arrays().items():
+        arrays[f"e_{k}"] = a
+    for k, v in rows.items():
+        arrays[f"h_{k}"] = np.asarray(v, dtype=np.float64)
+    arrays["s_reactions"] = sim.reactions
+    meta = {"format": FORMAT, "step": sim.step_count, "time": sim.time, "work": sim.work,
+            "dt": sim.dt, "rebuilds": c.rebuilds if c is not None else 0,
+            "history_columns": list(rows), "scenario": scenario.name,
+            "scenario_state": _scalars(scenario, SCENARIO_STATE), **(extra or {})}
+    arrays["meta"] = np.frombuffer(json.dumps(meta, default=float).encode(), dtype=np.uint8)
+    return atomic_savez(path, **arrays)
+
+
+def load_checkpoint(path) -> tuple[dict, dict]:
+    """(meta, arrays) of a checkpoint; CheckpointError if it cannot be read."""
+    path = Path(path)
+    if not path.is_file():
+        raise CheckpointError(f"no checkpoint at {path}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+        meta = json.loads(bytes(arrays.pop("meta")).decode())
+    except Exception as exc:  # corrupt zip, missing meta, bad JSON
+        raise CheckpointError(f"checkpoint {path} is unreadable ({type(exc).__name__}: {exc})") from None
+    if meta.get("format") != FORMAT:
+        raise CheckpointError(f"checkpoint {path}: unknown format {meta.get('format')!r}")
+    return meta, arrays
+
+
+def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
+    """Overwrite a freshly built simulation with a checkpoint; return the history rows."""
+    def put(obj, prefix, names):
+        for k in names:
+            key = f"{prefix}{k}"
+            if key not in arrays:
+                raise CheckpointError(f"checkpoint lacks {key}")
+            cur = getattr(obj, k)
+            a = arrays[key]
+            if cur is not None and getattr(cur, "shape", None) != a.shape:
+                raise CheckpointError(f"checkpoint {key} has shape {a.shape}, the run {cur.shape}")
+            setattr(obj, k, np.ascontiguousarray(a.astype(cur.dtype if cur is not None else a.dtype)))
+
+    put(sim.p, "p_", list(sim.p.arrays()))
+    put(sim.b, "b_", list(sim.b.arrays()))
+    put(sim.walls, "w_", ("point", "velocity", "displacement", "history", "contact_force"))
+    c = sim.contacts
+    if c is not None and "c_i" in arrays:
+        c._alloc(arrays["c_i"].astype(np.int64), arrays["c_j"].astype(np.int64))
+        c.ft[:] = arrays["c_ft"]
+        c.normal[:] = arrays["c_normal"]
+        c.xref = arrays["c_xref"].copy() if len(arrays["c_xref"]) else None
+        c.rebuilds = int(meta["rebuilds"])
+    sim.step_count = int(meta["step"])
+    sim.time = float(meta["time"])
+    sim.work = float(meta["work"])
+    sim._last_reactions = arrays["s_reactions"].copy()
+    ev = sim.events
+    ev.step = arrays["e_step"].tolist()
+    ev.time = arrays["e_time"].tolist()
+    ev.bond = arrays["e_bond"].tolist()
+    ev.position = arrays["e_position"].tolist()
+    ev.criterion = arrays["e_criterion"].tolist()
+    for k, v in meta.get("scenario_state", {}).items():
+        setattr(scenario, k, v)
+    return {k: arrays[f"h_{k}"].tolist() for k in meta["history_columns"]}

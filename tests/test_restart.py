@@ -1,0 +1,92 @@
+"""Reliability: exact restart, interruption, instability detection, atomic outputs."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from nldem.checkpoint import CheckpointError, load_checkpoint
+from nldem.errors import InstabilityError
+from nldem.io.history import read_history
+from nldem.scenarios.runner import Interrupted, run
+
+TINY_UCS = ["specimen.count=300", "loading.velocity=0.5", "output.vtk_frames=0",
+            "output.plot=false", "output.progress=false"]
+
+
+def test_restart_reproduces_the_uninterrupted_run_bit_for_bit(tmp_path):
+    full = run("ucs", TINY_UCS, out_dir=tmp_path / "full", quiet=True)
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=tmp_path / "part", quiet=True, stop_after_steps=700)
+    partial = json.loads((tmp_path / "part" / "summary.json").read_text())
+    assert partial["complete"] is False
+    resumed = run(None, out_dir=tmp_path / "part", quiet=True, resume=True)
+    assert resumed["steps"] == full["steps"]
+    assert resumed["broken_bonds"] == full["broken_bonds"] > 0
+    assert resumed["peak_stress"] == full["peak_stress"]
+    h1 = read_history(tmp_path / "full" / "history.csv")
+    h2 = read_history(tmp_path / "part" / "history.csv")
+    for k in h1:
+        np.testing.assert_array_equal(h1[k], h2[k])
+    e1 = np.load(tmp_path / "full" / "break_events.npz")
+    e2 = np.load(tmp_path / "part" / "break_events.npz")
+    np.testing.assert_array_equal(e1["bond"], e2["bond"])
+
+
+def test_sigint_writes_a_checkpoint_that_resumes(tmp_path):
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "nldem.cli", "run", "elastic", "--quiet", "--out", str(out)]
+    for o in ["specimen.count=300", "loading.hold=20000", "output.vtk_frames=0", "output.plot=false"]:
+        cmd += ["--set", o]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "history.csv").exists() and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(2.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    if proc.returncode == 0:
+        pytest.skip("the run finished before the signal arrived")
+    assert proc.returncode == 130, err
+    assert "nldem resume" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False
+    meta, _ = load_checkpoint(out / "checkpoint.npz")
+    assert meta["step"] > 0
+    with pytest.raises(Interrupted):  # resume, advance 50 steps, stop again
+        run(None, out_dir=out, quiet=True, resume=True, stop_after_steps=50)
+    meta2, _ = load_checkpoint(out / "checkpoint.npz")
+    assert meta2["step"] >= meta["step"] + 50
+
+
+def test_too_large_time_step_stops_with_the_instability_message(tmp_path):
+    with pytest.raises(InstabilityError, match="safety_factor"):
+        run("ucs", TINY_UCS + ["solver.safety_factor=1.0", "solver.time_step=2e-5"],
+            out_dir=tmp_path / "blow", quiet=True)
+    summary = json.loads((tmp_path / "blow" / "summary.json").read_text())
+    assert summary["complete"] is False and summary["stopped_by"] == "instability"
+
+
+def test_corrupt_checkpoint_is_reported(tmp_path):
+    p = tmp_path / "checkpoint.npz"
+    p.write_bytes(b"not a zip file")
+    with pytest.raises(CheckpointError, match="unreadable"):
+        load_checkpoint(p)
+    with pytest.raises(CheckpointError, match="no checkpoint"):
+        load_checkpoint(tmp_path / "missing.npz")
+
+
+def test_existing_output_directory_is_not_overwritten(tmp_path):
+    from nldem.errors import ConfigError
+
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "summary.json").write_text("{}")
+    with pytest.raises(ConfigError, match="overwrite"):
+        run("elastic", ["specimen.count=300"], out_dir=out, quiet=True)
+    assert (out / "summary.json").read_text() == "{}"
