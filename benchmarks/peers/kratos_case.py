@@ -44,7 +44,8 @@ def _plate(z, half, n, node0, cond0, prop):
 
 def write_case(case_dir, x, r, *, young, poisson, density, tensile_strength, friction,
                wall_friction, restitution, velocity, time_step, final_time, search_tolerance,
-               graph_every=20, plate_cells=4, sigma_scale=1.0):
+               graph_every=20, plate_cells=4, sigma_scale=1.0,
+               rotational_moment_coefficient=0.0):
     """Write the four input files; return a dict of what was written (for the report).
 
     ``sigma_scale`` multiplies the strengths written to CONTACT_SIGMA_MIN / CONTACT_TAU_ZERO /
@@ -127,7 +128,8 @@ def write_case(case_dir, x, r, *, young, poisson, density, tensile_strength, fri
                  "ROLLING_FRICTION": 0.0, "ROLLING_FRICTION_WITH_WALLS": 0.0,
                  "CONTACT_SIGMA_MIN": strength, "CONTACT_TAU_ZERO": strength,
                  "CONTACT_INTERNAL_FRICC": 0.0, "INTERNAL_COHESION": strength,
-                 "INTERNAL_FRICTION_ANGLE": 0.0, "ROTATIONAL_MOMENT_COEFFICIENT": 1.0,
+                 "INTERNAL_FRICTION_ANGLE": 0.0,
+                 "ROTATIONAL_MOMENT_COEFFICIENT": rotational_moment_coefficient,
                  "KDEM_STANDARD_DEVIATION_TAU_ZERO": 0.0, "KDEM_STANDARD_DEVIATION_FRICTION": 0.0,
                  "SHEAR_ENERGY_COEF": 0.0, "LOOSE_MATERIAL_YOUNG_MODULUS": young,
                  "FRACTURE_ENERGY": 0.0, "IS_UNBREAKABLE": False,

@@ -26,6 +26,8 @@ def main(argv=None):
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--every", type=int, default=20)
     ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (0 = FinalTime)")
+    ap.add_argument("--blow-force", type=float, default=1e8,
+                    help="stop and flag a blow-up when a plate force exceeds this [N]")
     ap.add_argument("--ke", action="store_true", help="also record the kinetic energy (slow)")
     ap.add_argument("--search-control-off", action="store_true",
                     help="set SEARCH_CONTROL 0 after initialisation (no neighbour search until failure)")
@@ -57,6 +59,8 @@ def main(argv=None):
             if a.search_control_off:
                 self.spheres_model_part.ProcessInfo.SetValue(DEM.SEARCH_CONTROL, 0)
             self._nodes = list(self.spheres_model_part.Nodes)
+            if os.path.exists("neighbours_histogram.txt"):
+                os.remove("neighbours_histogram.txt")  # the reference appends to it
             try:  # the reference's own count of initial neighbours (= bonds within the tolerance)
                 self.PreUtilities.PrintNumberOfNeighboursHistogram(
                     self.spheres_model_part, os.path.abspath("neighbours_histogram.txt"))
@@ -86,7 +90,7 @@ def main(argv=None):
                 ctop, cbot = self._plate_fz("TOP", DEM.CONTACT_FORCES), self._plate_fz("BOTTOM", DEM.CONTACT_FORCES)
                 rows.append((k, self.time, ftop, fbot, ctop, cbot,
                              self._kinetic() if a.ke else float("nan")))
-                if not (math.isfinite(ftop) and math.isfinite(fbot)) or abs(ftop) > 1e12:
+                if not (math.isfinite(ftop) and math.isfinite(fbot)) or max(abs(ftop), abs(fbot)) > a.blow_force:
                     state["blown"] = True
 
         def KeepAdvancingSolutionLoop(self):
@@ -122,9 +126,9 @@ def main(argv=None):
             tot = 0.0
             for line in open(hist):
                 parts = line.replace(",", " ").split()
-                if len(parts) >= 2:
+                if len(parts) >= 3:
                     try:
-                        tot += float(parts[0]) * float(parts[1])
+                        tot += float(parts[0]) * float(parts[2])
                     except ValueError:
                         pass
             bonds = tot / 2.0 if tot > 0 else None

@@ -108,6 +108,8 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
     ev.bond = arrays["e_bond"].tolist()
     ev.position = arrays["e_position"].tolist()
     ev.criterion = arrays["e_criterion"].tolist()
+    ev.normal_force = arrays["e_normal_force"].tolist()
+    ev.principal = arrays["e_principal_stress"].tolist()
     for k, v in meta.get("scenario_state", {}).items():
         setattr(scenario, k, v)
     return {k: arrays[f"h_{k}"].tolist() for k in meta["history_columns"]}

@@ -62,6 +62,9 @@ def parser() -> argparse.ArgumentParser:
         register = None
     if register is not None:
         register(sub)
+    from .calibrate.cli import register as register_calibrate
+
+    register_calibrate(sub)  # calibrate, sweep
     return ap
 
 

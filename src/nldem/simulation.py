@@ -33,21 +33,28 @@ from .walls.plane import WallSet
 
 @dataclass
 class BreakEvents:
-    """Bond break log: step, time [s], bond index, midpoint [m], criterion name."""
+    """Bond break log: step, time [s], bond index, midpoint [m], criterion name, the bond's
+    normal force of the step before [N] (> 0 compression, < 0 tension) and the principal
+    stresses (σ1 ≥ σ2 ≥ σ3) [Pa] of the bond tensor that broke it."""
 
     step: list = field(default_factory=list)
     time: list = field(default_factory=list)
     bond: list = field(default_factory=list)
     position: list = field(default_factory=list)
     criterion: list = field(default_factory=list)
+    normal_force: list = field(default_factory=list)
+    principal: list = field(default_factory=list)
 
-    def add(self, step: int, time: float, bonds: np.ndarray, pos: np.ndarray, name: str) -> None:
+    def add(self, step: int, time: float, bonds: np.ndarray, pos: np.ndarray, name: str,
+            normal_force: np.ndarray, principal: np.ndarray) -> None:
         k = len(bonds)
         self.step.extend([step] * k)
         self.time.extend([time] * k)
         self.bond.extend(bonds.tolist())
         self.position.extend(pos.tolist())
         self.criterion.extend([name] * k)
+        self.normal_force.extend(np.asarray(normal_force).tolist())
+        self.principal.extend(np.asarray(principal).tolist())
 
     def __len__(self) -> int:
         return len(self.bond)
@@ -57,7 +64,9 @@ class BreakEvents:
                 "time": np.asarray(self.time, dtype=np.float64),
                 "bond": np.asarray(self.bond, dtype=np.int64),
                 "position": np.asarray(self.position, dtype=np.float64).reshape(-1, 3),
-                "criterion": np.asarray(self.criterion, dtype="U32")}
+                "criterion": np.asarray(self.criterion, dtype="U32"),
+                "normal_force": np.asarray(self.normal_force, dtype=np.float64),
+                "principal_stress": np.asarray(self.principal, dtype=np.float64).reshape(-1, 3)}
 
 
 class Simulation:
@@ -135,7 +144,7 @@ class Simulation:
         finish_stress(self.sraw, p.volume, p.stress_source, p.sigma, self.max_magnitude)  # 8
 
     def _check_failure(self) -> None:
-        from .failure import check_bonds
+        from .failure import bond_principal_stresses, check_bonds
 
         b = self.b
         if self._flag is None:
@@ -144,7 +153,10 @@ class Simulation:
                             validate=False)
         if len(newly):
             mid = 0.5 * (self.p.x[b.i[newly]] + self.p.x[b.j[newly]])
-            self.events.add(self.step_count, self.time, newly, mid, self.surface.name)
+            # normal force of the last step on the bond (> 0 compression, < 0 tension)
+            fn = np.einsum("ij,ij->i", b.force[newly], b.normal[newly])
+            ps = bond_principal_stresses(b.i[newly], b.j[newly], self.p.sigma)
+            self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps)
 
     # ------------------------------------------------------------------ running
     def run(self, nsteps: int, observer=None, every: int = 1) -> None:

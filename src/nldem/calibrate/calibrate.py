@@ -214,7 +214,6 @@ def calibrate(spec, evaluate: Callable[[str, dict], float] | None = None, out_di
     ev = DemEvaluator(spec, runs_dir) if evaluate is None else FunctionEvaluator(evaluate, runs_dir)
     log = (lambda s: None) if quiet else (lambda s: print(s, flush=True))
     t0 = time.perf_counter()
-    state = {"spec": spec, "out": out}
 
     def on_record(rec):
         if not quiet:
@@ -239,7 +238,6 @@ def calibrate(spec, evaluate: Callable[[str, dict], float] | None = None, out_di
         _plot(out / "convergence.png", spec, runner.records, report)
     except Exception as exc:  # noqa: BLE001 - a plot must never lose the results
         log(f"convergence plot not written: {exc}")
-    state.clear()
     return report
 
 

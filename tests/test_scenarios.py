@@ -1,0 +1,103 @@
+"""The laboratory tests as scenarios (seed §4): each runs to failure at small size and writes
+every output; measurement formulas; refusal of bad configs."""
+import json
+import math
+
+import meshio
+import numpy as np
+import pytest
+
+from nldem.errors import ConfigError
+from nldem.scenarios.bts import splitting_stress
+from nldem.scenarios.elastic import axial_and_radial_strain
+from nldem.scenarios.runner import run
+
+FAST = ["output.vtk_frames=2", "output.progress=false"]
+
+
+@pytest.fixture(scope="module")
+def ucs(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ucs")
+    return out, run("ucs", ["specimen.count=1500", "loading.velocity=0.2"] + FAST, out_dir=out, quiet=True)
+
+
+def test_ucs_runs_to_failure_and_writes_every_output(ucs):
+    out, s = ucs
+    assert s["complete"] and s["stopped_by"] == "drop"
+    assert s["broken_bonds"] > 0.1 * s["bonds"]
+    assert 20e6 < s["peak_stress"] < 150e6
+    for name in ("summary.json", "history.csv", "config.toml", "ucs.png", "ucs_damage.png",
+                 "ucs_particles.pvd", "ucs_bonds.pvd", "break_events.npz"):
+        assert (out / name).is_file(), name
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("scenario", "particles", "bonds", "steps", "wall_time_s", "particle_steps_per_s",
+                "broken_bonds", "young_modulus", "poisson_ratio", "peak_stress"):
+        assert key in summary
+
+
+def test_vtk_output_reads_back_with_the_fields(ucs):
+    out, s = ucs
+    frames = sorted(out.glob("ucs_particles_*.vtu"))
+    last = meshio.read(frames[-1])
+    for field in ("radius", "displacement", "velocity", "stress", "broken_bonds"):
+        assert field in last.point_data, field
+    assert last.points.shape == (s["particles"], 3)
+    assert last.point_data["stress"].shape == (s["particles"], 9)
+    assert last.point_data["broken_bonds"].sum() == 2 * s["broken_bonds"]
+    bonds = meshio.read(sorted(out.glob("ucs_bonds_*.vtu"))[-1])
+    intact = bonds.cell_data["intact"][0]
+    assert len(intact) == s["bonds"] and (intact == 0).sum() == s["broken_bonds"]
+
+
+def test_ucs_apparent_modulus_agrees_with_the_elastic_scenario(ucs, tmp_path):
+    _, s = ucs
+    e = run("elastic", ["specimen.count=1500", "output.vtk_frames=0", "output.plot=false"] + FAST[1:],
+            out_dir=tmp_path / "el", quiet=True)
+    assert s["young_modulus"] == pytest.approx(e["young_modulus_plate_strain"], rel=0.05)
+
+
+@pytest.mark.parametrize("name, key", [("bts", "peak_stress"), ("shear", "peak_force")])
+def test_bts_and_shear_run_to_failure(tmp_path, name, key):
+    count = 1500 if name == "bts" else 3000
+    s = run(name, [f"specimen.count={count}", "loading.velocity=0.4"] + FAST, out_dir=tmp_path, quiet=True)
+    assert s["complete"] and s["broken_bonds"] > 0 and s[key] > 0
+    assert s["stopped_by"] == "drop"
+    assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}_damage.png").is_file()
+
+
+def test_splitting_stress_formula():
+    # seed Eq. 7: σ = f/(πRL); a 100 kN line load on a Ø100 × 200 mm cylinder: 3.18 MPa
+    assert splitting_stress(100e3, 0.05, 0.2) == pytest.approx(100e3 / (math.pi * 0.05 * 0.2))
+    assert splitting_stress(100e3, 0.05, 0.2) == pytest.approx(3.183e6, rel=1e-3)
+
+
+def test_strain_measures_of_a_homogeneous_deformation():
+    rng = np.random.default_rng(0)
+    x0 = rng.uniform(-1, 1, size=(2000, 3)) * [0.05, 0.05, 0.1]
+    ezz, err = -1e-3, 2e-4
+    x = x0 * [1 + err, 1 + err, 1 + ezz]
+    a, b = axial_and_radial_strain(x0, x, np.full(2000, 1e-3))
+    assert a == pytest.approx(ezz, rel=1e-9) and b == pytest.approx(err, rel=1e-9)
+
+
+def test_negative_velocity_and_unknown_keys_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="loading.velocity"):
+        run("ucs", ["loading.velocity=-0.05"], out_dir=tmp_path / "a", quiet=True)
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[scenario]\nname = "ucs"\n[loading]\nvelocty = 0.05\n')
+    with pytest.raises(ConfigError, match="did you mean 'loading.velocity'"):
+        run(str(bad), out_dir=tmp_path / "b", quiet=True)
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_failed_run_leaves_no_half_written_summary(tmp_path, monkeypatch):
+    from nldem.scenarios import ucs as ucs_mod
+
+    def boom(self, sim, history):
+        raise RuntimeError("simulated crash while summarising")
+
+    monkeypatch.setattr(ucs_mod.UCS, "summarize", boom)
+    with pytest.raises(RuntimeError):
+        run("ucs", ["specimen.count=300", "loading.velocity=0.5"] + FAST, out_dir=tmp_path / "c", quiet=True)
+    assert not (tmp_path / "c" / "summary.json").exists()
+    assert not list((tmp_path / "c").glob("*.tmp*"))
