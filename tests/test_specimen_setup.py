@@ -144,3 +144,41 @@ def test_spring_histories_turn_with_a_rigid_rotation():
         sim.compute_forces()
     np.testing.assert_allclose(b.ft, ft @ q.T, atol=1e-6)
     np.testing.assert_allclose(b.moment, mom @ q.T, atol=1e-6)
+
+
+def test_volume_consistent_masses_on_a_random_packing():
+    """Random cylinder packing: with the volume-consistent option Σ m = ρ × specimen volume;
+    the paper's rule alone fills a fraction of it (reported, ~0.9 here)."""
+    from nldem.packing import cached_pack, make_shape
+
+    shape = make_shape("cylinder", diameter=0.05, height=0.1)
+    pk = cached_pack(shape, 1000, seed=0)
+    sp = bonded_specimen(pk.x, pk.r, MAT, coordination=10.0, area="consistent", sdf=shape.sdf,
+                         specimen_volume=shape.volume)
+    assert sp.particles.m.sum() == pytest.approx(MAT.density * shape.volume, rel=0.01)
+    assert 0.75 < sp.paper_volume_fraction < 1.0
+    assert 2 * sp.bonds.nb / sp.particles.n == pytest.approx(10.0, abs=0.01)
+
+
+def test_max_magnitude_symmetrisation_keeps_the_larger_off_diagonal_entry():
+    from nldem.assembly._kernels import finish_stress
+
+    sraw = np.array([[[1.0, 2.0, -5.0], [-3.0, 4.0, 0.5], [1.0, 0.25, 6.0]]])
+    vol, src, sig = np.array([2.0]), np.array([0], dtype=np.int64), np.zeros((1, 3, 3))
+    finish_stress(sraw, vol, src, sig, True)
+    np.testing.assert_allclose(sig[0], np.array([[1, -3, -5], [-3, 4, 0.5], [-5, 0.5, 6]]) / 2.0)
+    finish_stress(sraw, vol, src, sig, False)
+    np.testing.assert_allclose(sig[0], 0.5 * (sraw[0] + sraw[0].T) / 2.0)
+
+
+def test_cundall_local_damping_removes_energy_of_a_free_oscillation():
+    from nldem.testing import bond_pair
+
+    energies = []
+    for alpha in (0.0, 0.3):
+        s = bond_pair(options=LawOptions(restitution=1.0, poisson_term=False, shear_term=False))
+        s.local_damping = alpha
+        s.p.v[0, 0], s.p.v[1, 0] = 1e-2, -1e-2
+        s.run(2000)
+        energies.append(s.kinetic_energy() + 0.5 * s.b.kn[0] * (np.linalg.norm(s.p.x[0] - s.p.x[1]) - s.b.d0[0]) ** 2)
+    assert energies[1] < 0.01 * energies[0]
