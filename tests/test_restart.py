@@ -90,3 +90,48 @@ def test_existing_output_directory_is_not_overwritten(tmp_path):
     with pytest.raises(ConfigError, match="overwrite"):
         run("elastic", ["specimen.count=300"], out_dir=out, quiet=True)
     assert (out / "summary.json").read_text() == "{}"
+
+
+def _mutations():
+    from hypothesis import strategies as st
+
+    return st.lists(st.tuples(st.floats(0, 1), st.integers(0, 255)), min_size=1, max_size=8)
+
+
+@pytest.fixture(scope="module")
+def saved_files(tmp_path_factory):
+    d = tmp_path_factory.mktemp("files")
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=d / "r", quiet=True, stop_after_steps=50)
+    from nldem.packing import cached_pack, make_shape
+
+    cached_pack(make_shape("cylinder", diameter=0.05, height=0.1), 200, seed=0).save(d / "p.npz")
+    return (d / "r" / "checkpoint.npz").read_bytes(), (d / "p.npz").read_bytes()
+
+
+def test_corrupted_checkpoint_and_packing_files_give_only_project_errors(saved_files, tmp_path):
+    from hypothesis import HealthCheck, given, settings
+
+    from nldem.errors import NldemError
+    from nldem.packing import load_packing
+
+    ckpt, pack = saved_files
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=list(HealthCheck))
+    @given(_mutations(), _mutations())
+    def check(m1, m2):
+        for data, muts, loader, name in ((ckpt, m1, load_checkpoint, "c.npz"),
+                                        (pack, m2, load_packing, "p.npz")):
+            b = bytearray(data)
+            for pos, val in muts:
+                b[int(pos * (len(b) - 1))] = val
+            if muts[0][1] == 0:  # also try a truncated file
+                b = b[: int(muts[0][0] * len(b))]
+            path = tmp_path / name
+            path.write_bytes(bytes(b))
+            try:
+                loader(path)
+            except NldemError:
+                pass
+
+    check()
