@@ -42,3 +42,11 @@ def rotate_about(vx, vy, vz, nx, ny, nz, angle):
     cx, cy, cz = cross(nx, ny, nz, vx, vy, vz)
     nv = dot(nx, ny, nz, vx, vy, vz) * (1.0 - c)
     return vx * c + cx * s + nx * nv, vy * c + cy * s + ny * nv, vz * c + cz * s + nz * nv
+
+
+@njit(cache=True, inline="always")
+def rotate_about_cs(vx, vy, vz, nx, ny, nz, c, s):
+    """Rotate v about unit axis n by the angle whose cosine and sine are c, s (Rodrigues)."""
+    cx, cy, cz = cross(nx, ny, nz, vx, vy, vz)
+    nv = dot(nx, ny, nz, vx, vy, vz) * (1.0 - c)
+    return vx * c + cx * s + nx * nv, vy * c + cy * s + ny * nv, vz * c + cz * s + nz * nv

@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .._vec import cross, dot, rotate_about, rotate_minimal
+from .._vec import cross, dot, rotate_about_cs, rotate_minimal
 from ..material import GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
 
 
@@ -65,14 +65,16 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         wix, wiy, wiz = w[i, 0], w[i, 1], w[i, 2]
         wjx, wjy, wjz = w[j, 0], w[j, 1], w[j, 2]
         spin = 0.5 * dot(wix + wjx, wiy + wjy, wiz + wjz, nx, ny, nz) * dt
+        cs = math.cos(spin)
+        sn = math.sin(spin)
         tx, ty, tz = rotate_minimal(ft[b, 0], ft[b, 1], ft[b, 2], ox, oy, oz, nx, ny, nz)
-        tx, ty, tz = rotate_about(tx, ty, tz, nx, ny, nz, spin)
+        tx, ty, tz = rotate_about_cs(tx, ty, tz, nx, ny, nz, cs, sn)
         tn = dot(tx, ty, tz, nx, ny, nz)
         tx -= tn * nx
         ty -= tn * ny
         tz -= tn * nz
         mx, my, mz = rotate_minimal(moment[b, 0], moment[b, 1], moment[b, 2], ox, oy, oz, nx, ny, nz)
-        mx, my, mz = rotate_about(mx, my, mz, nx, ny, nz, spin)
+        mx, my, mz = rotate_about_cs(mx, my, mz, nx, ny, nz, cs, sn)
         normal[b, 0] = nx
         normal[b, 1] = ny
         normal[b, 2] = nz
