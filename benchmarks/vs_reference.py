@@ -85,12 +85,12 @@ def _version(text):
 
 
 # ---------------------------------------------------------------------------------------------
-def run_ours(count, seed, threads, t_end, out_dir, packing_file, extra=()):
+def run_ours(count, seed, threads, t_end, out_dir, packing_file, extra=("stop.max_strain=1.0", "stop.drop_fraction=0.01")):
+    """nldem's ucs scenario on the packing file for t_end [s] (by default it runs the whole t_end)."""
     from nldem.scenarios.runner import run
 
     ov = [f"specimen.packing={packing_file}", "output.vtk_frames=0", "output.plot=false",
-          "output.progress=false", f"solver.threads={threads}", f"stop.max_time={t_end!r}",
-          "stop.max_strain=1.0", *extra]
+          "output.progress=false", f"solver.threads={threads}", f"stop.max_time={t_end!r}", *extra]
     s = run("ucs", ov, out_dir=str(out_dir), quiet=True, overwrite=True)
     hist = read_csv(Path(out_dir) / "history.csv")
     return s, hist
@@ -145,6 +145,8 @@ def main(argv=None):
                     help="reference ROTATIONAL_MOMENT_COEFFICIENT (1.0 blew up at every step tried; PEERS.md)")
     ap.add_argument("--ref-restitution", type=float, default=0.01,
                     help="reference COEFFICIENT_OF_RESTITUTION (0 gives NaN in 10.4.4; PEERS.md)")
+    ap.add_argument("--ref-timeout", type=float, default=1800,
+                    help="seconds allowed per reference run (default 1800)")
     ap.add_argument("--no-peak", action="store_true", help="skip nldem's own run to the peak")
     ap.add_argument("--out", default="runs/vs_reference", help="work directory")
     ap.add_argument("--reinstall", action="store_true")
@@ -233,7 +235,13 @@ def main(argv=None):
         write_case(case, p.x, p.r, time_step=ref_dt, final_time=t_end, **case_kw)
         log(f"[vs_reference] reference, {n} thread(s), Δt = {ref_dt:.3g} s, "
             f"{int(round(t_end / ref_dt))} steps ...")
-        r, rh = run_reference(case, n, every, 3600)
+        try:
+            r, rh = run_reference(case, n, every, a.ref_timeout)
+        except SetupError as exc:  # keep the other thread counts' results
+            by[str(n)] = {"error": str(exc)[-600:], "ours": {"wall_time_s": s["wall_time_s"],
+                          "particle_steps_per_s": s["particle_steps_per_s"], "steps": s["steps"]}}
+            log(f"[vs_reference]   reference failed at {n} thread(s): {str(exc)[:200]}")
+            continue
         e_ours = secant_modulus_fit(h["strain"], h["stress"])
         rs, rt = reference_curve(rh, load["velocity"], length)
         e_ref = secant_modulus_fit(rs, rt)
@@ -265,17 +273,21 @@ def main(argv=None):
 
     if not (a.quick or a.no_peak):
         log("[vs_reference] nldem to its peak (same packing, 1 run) ...")
-        s, h = run_ours(a.count, a.seed, threads[-1], 1.0, out / "ours_peak", packing_file)
+        s, h = run_ours(a.count, a.seed, threads[-1], 1.0, out / "ours_peak", packing_file, extra=())
         result["ours_to_peak"] = {k: s.get(k) for k in ("peak_stress", "young_modulus", "poisson_ratio",
                                                        "steps", "time", "wall_time_s", "threads",
                                                        "particle_steps_per_s", "broken_bonds")}
         result["reference_to_peak"] = ("not run: at its stable time step the reference needs "
                                        f"~{int(s['time'] / ref_dt):,} steps to reach nldem's peak time "
                                        f"{s['time']:.3g} s")
-    first = by[str(threads[0])]
+    first = next((by[str(n)] for n in threads if "speed_ratio" in by[str(n)]), None)
+    if first is None:
+        result["error"] = "no reference run completed"
+        print(json.dumps(result))
+        return 4
     result["speed_ratio"] = first["speed_ratio"]
     result["time_to_solution_ratio"] = first["time_to_solution_ratio"]
-    result["ratios_at_threads"] = threads[0]
+    result["ratios_at_threads"] = next(n for n in threads if "speed_ratio" in by[str(n)])
     result["definitions"] = {
         "speed_ratio": "nldem particle-steps/s / reference particle-steps/s (same threads)",
         "time_to_solution_ratio": "nldem wall time / reference wall time for the same physical time"}

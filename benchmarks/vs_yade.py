@@ -116,7 +116,7 @@ def main(argv=None):
     cfg = load_config("ucs", [f"specimen.count={count}"])
     mat, fail, load, spec = cfg["material"], cfg["failure"], cfg["loading"], cfg["specimen"]
     rate = load["velocity"] / spec["height"]
-    phi = 0.62  # solid fraction randomDensePack reaches with equal spheres (measured: PEERS.md)
+    phi = 0.45  # spheres per specimen volume that randomDensePack + cylinder carving gave (PEERS.md)
     vol = math.pi * spec["diameter"] ** 2 / 4 * spec["height"]
     radius = (phi * vol / count / (4.0 / 3.0 * math.pi)) ** (1.0 / 3.0)
     base = {"young": mat["young_modulus"], "poisson": mat["poisson_ratio"], "density": mat["density"],

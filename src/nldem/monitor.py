@@ -2,7 +2,8 @@
 
 Checks, every history row: non-finite positions or velocities; kinetic energy above the work
 done by the walls (impossible in a damped system: energy is being created); particles far
-outside the initial bounding box; bonds compressed beyond half their initial length.
+outside the initial bounding box; bonds compressed beyond half their initial length; unbonded
+contacts overlapping by more than half the smaller radius.
 """
 from __future__ import annotations
 
@@ -13,13 +14,14 @@ from .errors import InstabilityError
 
 class Monitor:
     def __init__(self, sim, energy_factor: float = 2.0, box_factor: float = 1.0,
-                 min_stretch: float = 0.5):
+                 min_stretch: float = 0.5, max_overlap: float = 0.5):
         x = sim.p.x
         lo, hi = x.min(axis=0), x.max(axis=0)
         span = (hi - lo).max()
         self.lo, self.hi = lo - box_factor * span, hi + box_factor * span
         self.energy_factor = energy_factor
         self.min_stretch = min_stretch
+        self.max_overlap = max_overlap
         self.e_floor = None
 
     def _advice(self, sim) -> str:
@@ -48,6 +50,15 @@ class Monitor:
             raise InstabilityError(f"kinetic energy {ke:.3g} J exceeds the work done {sim.work:.3g} J "
                                    f"at step {sim.step_count} (fastest particle {k}): energy is being "
                                    f"created, the run is unstable: {self._advice(sim)}")
+        c = sim.contacts
+        if c is not None and len(c):
+            r = sim.p.r
+            ov = (r[c.i] + r[c.j] - c.dist) / np.minimum(r[c.i], r[c.j])
+            k = int(np.argmax(ov))
+            if ov[k] > self.max_overlap:
+                raise InstabilityError(f"particles {int(c.i[k])} and {int(c.j[k])} overlap by "
+                                       f"{ov[k]:.2f} of the smaller radius at step {sim.step_count}: "
+                                       f"{self._advice(sim)}")
         b = sim.b
         if b.nb:
             stretch = sim.dist / b.d0
