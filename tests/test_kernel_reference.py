@@ -1,0 +1,50 @@
+"""The numba bond kernel against the plain-numpy reference on random states (1e-12 relative)."""
+import numpy as np
+import pytest
+
+from nldem.bonds._kernels import bond_forces
+from nldem.bonds.reference import bond_forces_reference
+from nldem.material import LawOptions, Material
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_bond_kernel_matches_the_numpy_reference(seed):
+    rng = np.random.default_rng(seed)
+    n, nb = 60, 200
+    x = rng.uniform(0, 0.02, size=(n, 3))
+    r = rng.uniform(1e-3, 2e-3, size=n)
+    bi = rng.integers(0, n, nb)
+    bj = (bi + rng.integers(1, n, nb)) % n
+    d = np.linalg.norm(x[bi] - x[bj], axis=1)
+    d0 = d * rng.uniform(0.99, 1.01, nb)
+    area = rng.uniform(1e-6, 4e-6, nb)
+    e, g = 40e9, 40e9 / 2.4
+    kn, kt = e * area / d0, g * area / d0
+    kb, ktw = e * area**2 / (4 * np.pi) / d0, g * area**2 / (2 * np.pi) / d0
+    intact = (rng.uniform(size=nb) < 0.7).astype(np.int64)
+    normal = (x[bi] - x[bj]) / d[:, None]
+    normal = normal + rng.normal(scale=1e-3, size=(nb, 3))
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    ft = rng.normal(scale=1.0, size=(nb, 3))
+    ft -= np.sum(ft * normal, axis=1)[:, None] * normal
+    moment = rng.normal(scale=1e-3, size=(nb, 3))
+    v = rng.normal(scale=0.1, size=(n, 3))
+    w = rng.normal(scale=10.0, size=(n, 3))
+    m = rng.uniform(1e-5, 3e-5, n)
+    a = rng.normal(scale=5e6, size=(n, 3, 3))
+    sigma = 0.5 * (a + np.swapaxes(a, 1, 2))
+    law = LawOptions(restitution=0.3, shear_torque=bool(seed % 2), friction=0.3).table(Material(e, 0.2))
+    dt = 1e-7
+    ref = bond_forces_reference(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
+                                normal.copy(), ft.copy(), moment.copy(), law, dt)
+    out = {k: np.zeros((nb, 3)) for k in ("force", "fdamp", "torque_i", "torque_j", "fx")}
+    nrm, ftk, mom = normal.copy(), ft.copy(), moment.copy()
+    bond_forces(x, v, w, r, m, sigma, bi.astype(np.int64), bj.astype(np.int64), d0, area, kn, kt,
+                kb, ktw, intact, nrm, ftk, out["fx"], mom, out["force"], out["fdamp"],
+                np.zeros((nb, 2)), out["torque_i"], out["torque_j"], np.zeros(nb), np.zeros(nb),
+                law, dt)
+    for key, got in [("force", out["force"]), ("fdamp", out["fdamp"]), ("torque_i", out["torque_i"]),
+                     ("torque_j", out["torque_j"]), ("fx", out["fx"]), ("ft", ftk), ("moment", mom),
+                     ("normal", nrm)]:
+        scale = np.abs(ref[key]).max()
+        np.testing.assert_allclose(got, ref[key], rtol=0, atol=1e-12 * scale, err_msg=key)
