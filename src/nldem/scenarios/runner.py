@@ -141,12 +141,9 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     (``source`` is then ignored: the resolved ``config.toml`` there is used).
     stop_after_steps: stop (as if interrupted) after this many steps — for tests and scripts.
     """
-    signals = _Signals().__enter__()  # from here on, SIGINT/SIGTERM only set a flag
-    try:
+    with _Signals() as signals:  # from here on, SIGINT/SIGTERM only set a flag
         return _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
                     stop_after_steps, signals)
-    finally:
-        signals.__exit__(None, None, None)
 
 
 def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
@@ -207,47 +204,46 @@ def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
     t0 = time.perf_counter()
     t_ckpt = t0
     steps_this_run = 0
-    if True:
-        while True:
-            sim.run(every)
-            steps_this_run += every
-            row = scen.record(sim)
-            hist.append(row)
-            for c in scen.columns:
-                rows[c].append(row.get(c, np.nan))
-            try:
-                monitor.check(sim)
-            except InstabilityError:
-                if good is not None:
-                    _restore_state(sim, good)
-                    save_checkpoint(ckpt, sim, scen, {c: v[:good["nrows"]] for c, v in rows.items()})
-                partial("instability", time.perf_counter() - t0)
-                if progress is not None:
-                    progress.close()
-                raise
-            if sim.step_count % (100 * every) < every:
-                good = _copy_state(sim, len(rows[scen.columns[0]]))
-            if frame_every and sim.step_count % frame_every < every:
-                write_frame(vtk, sim)
+    while True:
+        sim.run(every)
+        steps_this_run += every
+        row = scen.record(sim)
+        hist.append(row)
+        for c in scen.columns:
+            rows[c].append(row.get(c, np.nan))
+        try:
+            monitor.check(sim)
+        except InstabilityError:
+            if good is not None:
+                _restore_state(sim, good)
+                save_checkpoint(ckpt, sim, scen, {c: v[:good["nrows"]] for c, v in rows.items()})
+            partial("instability", time.perf_counter() - t0)
             if progress is not None:
-                progress.update(every)
-                if sim.step_count % (50 * every) < every and hasattr(scen, "progress_text"):
-                    progress.set_postfix_str(scen.progress_text(row), refresh=False)
-            now = time.perf_counter()
-            if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
-                save_checkpoint(ckpt, sim, scen, rows)
-                hist.flush()
-                t_ckpt = now
-            if signals.caught or (stop_after_steps and steps_this_run >= stop_after_steps):
-                save_checkpoint(ckpt, sim, scen, rows)
-                if progress is not None:
-                    progress.close()
-                partial(f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
-                raise Interrupted(f"run interrupted ({signals.caught or 'step limit'}) at step "
-                                  f"{sim.step_count}, t = {sim.time:.6g} s; checkpoint written: "
-                                  f"continue with `nldem resume {out}`")
-            if scen.should_stop(sim, rows) or sim.time >= t_max or sim.step_count >= max_steps:
-                break
+                progress.close()
+            raise
+        if sim.step_count % (100 * every) < every:
+            good = _copy_state(sim, len(rows[scen.columns[0]]))
+        if frame_every and sim.step_count % frame_every < every:
+            write_frame(vtk, sim)
+        if progress is not None:
+            progress.update(every)
+            if sim.step_count % (50 * every) < every and hasattr(scen, "progress_text"):
+                progress.set_postfix_str(scen.progress_text(row), refresh=False)
+        now = time.perf_counter()
+        if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
+            save_checkpoint(ckpt, sim, scen, rows)
+            hist.flush()
+            t_ckpt = now
+        if signals.caught or (stop_after_steps and steps_this_run >= stop_after_steps):
+            save_checkpoint(ckpt, sim, scen, rows)
+            if progress is not None:
+                progress.close()
+            partial(f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
+            raise Interrupted(f"run interrupted ({signals.caught or 'step limit'}) at step "
+                              f"{sim.step_count}, t = {sim.time:.6g} s; checkpoint written: "
+                              f"continue with `nldem resume {out}`")
+        if scen.should_stop(sim, rows) or sim.time >= t_max or sim.step_count >= max_steps:
+            break
     wall = time.perf_counter() - t0
     if progress is not None:
         progress.close()
