@@ -14,6 +14,26 @@ from __future__ import annotations
 from numba import njit, prange
 
 
+@njit(cache=True, inline="always")
+def add_damping(dmat, rmat, p, cn, ct, nx, ny, nz, a):
+    """Add one contact's damping matrices to particle p: c_t I + (c_n − c_t) n⊗n (translation)
+    and c_t a² (I − n⊗n) (rotation, lever a), stored as (xx, yy, zz, xy, yz, xz)."""
+    dc = cn - ct
+    rc = ct * a * a
+    dmat[p, 0] += ct + dc * nx * nx
+    dmat[p, 1] += ct + dc * ny * ny
+    dmat[p, 2] += ct + dc * nz * nz
+    dmat[p, 3] += dc * nx * ny
+    dmat[p, 4] += dc * ny * nz
+    dmat[p, 5] += dc * nx * nz
+    rmat[p, 0] += rc * (1.0 - nx * nx)
+    rmat[p, 1] += rc * (1.0 - ny * ny)
+    rmat[p, 2] += rc * (1.0 - nz * nz)
+    rmat[p, 3] -= rc * nx * ny
+    rmat[p, 4] -= rc * ny * nz
+    rmat[p, 5] -= rc * nx * nz
+
+
 @njit(parallel=True, cache=True)
 def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch, dist,
            f, t, sraw, dmat, rmat, init):
@@ -53,23 +73,7 @@ def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch
             cn = cdamp[b, 0]
             ct = cdamp[b, 1]
             if cn != 0.0 or ct != 0.0:
-                nx = normal[b, 0]
-                ny = normal[b, 1]
-                nz = normal[b, 2]
-                dc = cn - ct
-                rc = ct * a * a
-                dmat[p, 0] += ct + dc * nx * nx
-                dmat[p, 1] += ct + dc * ny * ny
-                dmat[p, 2] += ct + dc * nz * nz
-                dmat[p, 3] += dc * nx * ny
-                dmat[p, 4] += dc * ny * nz
-                dmat[p, 5] += dc * nx * nz
-                rmat[p, 0] += rc * (1.0 - nx * nx)
-                rmat[p, 1] += rc * (1.0 - ny * ny)
-                rmat[p, 2] += rc * (1.0 - nz * nz)
-                rmat[p, 3] -= rc * nx * ny
-                rmat[p, 4] -= rc * ny * nz
-                rmat[p, 5] -= rc * nx * nz
+                add_damping(dmat, rmat, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2], a)
 
 
 @njit(parallel=True, cache=True)

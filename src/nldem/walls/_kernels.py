@@ -17,6 +17,7 @@ import math
 from numba import njit, prange
 
 from .._vec import cross, dot
+from ..assembly._kernels import add_damping
 from ..material import GAMMA, HERTZ, NU, SHEAR_MOD, YOUNG
 
 
@@ -107,20 +108,7 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, dmat,
             t[i, 1] += qy
             t[i, 2] += qz
             # damping matrices for the semi-implicit integrator (see nldem.assembly.gather)
-            dc = cn - ct
-            rc = ct * h * h
-            dmat[i, 0] += ct + dc * nx * nx
-            dmat[i, 1] += ct + dc * ny * ny
-            dmat[i, 2] += ct + dc * nz * nz
-            dmat[i, 3] += dc * nx * ny
-            dmat[i, 4] += dc * ny * nz
-            dmat[i, 5] += dc * nx * nz
-            rmat[i, 0] += rc * (1.0 - nx * nx)
-            rmat[i, 1] += rc * (1.0 - ny * ny)
-            rmat[i, 2] += rc * (1.0 - nz * nz)
-            rmat[i, 3] -= rc * nx * ny
-            rmat[i, 4] -= rc * ny * nz
-            rmat[i, 5] -= rc * nx * nz
+            add_damping(dmat, rmat, i, cn, ct, nx, ny, nz, h)
             sraw[i, 0, 0] += ex * lx
             sraw[i, 0, 1] += ex * ly
             sraw[i, 0, 2] += ex * lz
