@@ -2,13 +2,15 @@
 import numpy as np
 import pytest
 
-from nldem.bonds._kernels import bond_forces
+from nldem.bonds._kernels import bond_forces, damping_coefficients
 from nldem.bonds.reference import bond_forces_reference
-from nldem.material import LawOptions, Material
+from nldem.material import GAMMA, LawOptions, Material
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_bond_kernel_matches_the_numpy_reference(seed):
+@pytest.mark.parametrize("seed,spin_scale", [(0, 10.0), (1, 10.0), (2, 10.0), (3, 3e5)])
+def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale):
+    """spin_scale: angular velocities [rad/s]; 3e5 puts the pair spins (~0.03 rad) past the
+    kernel's small-angle series, 10 inside it."""
     rng = np.random.default_rng(seed)
     n, nb = 60, 200
     x = rng.uniform(0, 0.02, size=(n, 3))
@@ -29,7 +31,7 @@ def test_bond_kernel_matches_the_numpy_reference(seed):
     ft -= np.sum(ft * normal, axis=1)[:, None] * normal
     moment = rng.normal(scale=1e-3, size=(nb, 3))
     v = rng.normal(scale=0.1, size=(n, 3))
-    w = rng.normal(scale=10.0, size=(n, 3))
+    w = rng.normal(scale=spin_scale, size=(n, 3))
     m = rng.uniform(1e-5, 3e-5, n)
     a = rng.normal(scale=5e6, size=(n, 3, 3))
     sigma = 0.5 * (a + np.swapaxes(a, 1, 2))
@@ -39,7 +41,8 @@ def test_bond_kernel_matches_the_numpy_reference(seed):
                                 normal.copy(), ft.copy(), moment.copy(), law, dt)
     out = {k: np.zeros((nb, 3)) for k in ("force", "fdamp", "torque_i", "torque_j", "fx")}
     nrm, ftk, mom = normal.copy(), ft.copy(), moment.copy()
-    bond_forces(x, v, w, r, m, sigma, bi.astype(np.int64), bj.astype(np.int64), d0, area, kn, kt,
+    cbond = damping_coefficients(m, bi, bj, kn, kt, law[GAMMA])
+    bond_forces(x, v, w, r, cbond, sigma, bi.astype(np.int64), bj.astype(np.int64), d0, area, kn, kt,
                 kb, ktw, intact, nrm, ftk, out["fx"], mom, out["force"], out["fdamp"],
                 np.zeros((nb, 2)), out["torque_i"], out["torque_j"], np.zeros(nb), np.zeros(nb),
                 law, dt)

@@ -5,6 +5,11 @@ import math
 
 from numba import njit
 
+#: LLVM fast-math flags of the hot kernels: fused multiply-add, reciprocal for division, no signed
+#: zeros, reassociation. Not "nnan"/"ninf": NaN and inf must propagate so that the stability
+#: monitor sees them.
+FASTMATH = {"contract", "arcp", "nsz", "reassoc"}
+
 
 @njit(cache=True, inline="always")
 def cross(ax, ay, az, bx, by, bz):

@@ -98,6 +98,7 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
         c.normal[:] = arrays["c_normal"]
         c.xref = arrays["c_xref"].copy() if len(arrays["c_xref"]) else None
         c.rebuilds = int(meta["rebuilds"])
+    sim.refresh_constants()
     sim.step_count = int(meta["step"])
     sim.time = float(meta["time"])
     sim.work = float(meta["work"])

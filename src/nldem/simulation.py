@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly._kernels import finish_stress, gather
-from .bonds._kernels import bond_forces
+from .bonds._kernels import bond_forces, damping_coefficients
 from .bonds.build import incidence
 from .integrate._kernels import kinetic_energy, symplectic_euler
 from .state import BondState, ParticleState
@@ -96,6 +96,7 @@ class Simulation:
         self.time = 0.0
         self.events = BreakEvents()
         self.bptr, self.bent = incidence(particles.n, bonds.i, bonds.j)
+        self.refresh_constants()
         nb = bonds.nb
         self.fdamp = np.zeros((nb, 3))
         self.cdamp = np.zeros((nb, 2))
@@ -106,6 +107,14 @@ class Simulation:
         self.sraw = np.zeros((particles.n, 3, 3))
         self.work = 0.0  # work done by the walls on the specimen [J]
         self._last_reactions = np.zeros((len(walls), 3))
+
+    def refresh_constants(self) -> None:
+        """Recompute what is constant between steps from the state: the bonds' viscous
+        coefficients (call after changing masses, stiffnesses or the law's damping)."""
+        from .material import GAMMA
+
+        b = self.b
+        self.cbond = damping_coefficients(self.p.m, b.i, b.j, b.kn, b.kt, self.law[GAMMA])
 
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
@@ -125,7 +134,7 @@ class Simulation:
             self.contacts.update(p)
         if self.surface is not None:                                   # 3
             self._check_failure()
-        bond_forces(p.x, p.v, p.w, p.r, p.m, p.sigma, b.i, b.j, b.d0, b.area,   # 4
+        bond_forces(p.x, p.v, p.w, p.r, self.cbond, p.sigma, b.i, b.j, b.d0, b.area,   # 4
                     b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
                     b.force, self.fdamp, self.cdamp, b.torque_i, b.torque_j, self.branch,
                     self.dist, self.law, dt)

@@ -13,6 +13,8 @@ from __future__ import annotations
 
 from numba import njit, prange
 
+from .._vec import FASTMATH
+
 
 @njit(cache=True, inline="always")
 def add_damping(dmat, rmat, p, cn, ct, nx, ny, nz, a):
@@ -34,7 +36,7 @@ def add_damping(dmat, rmat, p, cn, ct, nx, ny, nz, a):
     rmat[p, 5] -= rc * nx * nz
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch, dist,
            f, t, sraw, dmat, rmat, init):
     """Add interaction forces, torques and stress moments into rows of f, t, sraw, and the
@@ -76,7 +78,7 @@ def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch
                 add_damping(dmat, rmat, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2], a)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def finish_stress(sraw, volume, src, sigma, max_magnitude):
     """σ_p = sym(sraw[s] / V_s) with s = src[p] (skin particles take an interior tensor).
 

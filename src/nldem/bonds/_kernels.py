@@ -14,7 +14,8 @@ averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
   k_b = E I / d0, k_tw = G J / d0, Δθ = (ω_i − ω_j) Δt;
 * viscous damping c_n = 2γ√(m* k_n) on the normal relative velocity and c_t = 2γ√((2/7)·m* k_t)
   on the tangential one (2/7·m* is the effective mass of a sphere's contact point in tangential
-  motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²).
+  motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²); both are constant per bond and
+  precomputed once by :func:`damping_coefficients`.
 
 A broken bond is a frictional contact: no tension (F_n ≥ 0, zero when δ ≤ 0), Poisson term only in
 compression, |F_t| ≤ μ F_n, no moments, no extra shear force.
@@ -30,12 +31,35 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .._vec import cross, dot, rotate_about_cs, rotate_minimal
-from ..material import GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
+from .._vec import FASTMATH, cross, dot, rotate_about_cs, rotate_minimal
+from ..material import MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
 
 
-@njit(parallel=True, cache=True)
-def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
+def damping_coefficients(m, bi, bj, kn, kt, gamma):
+    """[nb, 2] viscous coefficients [N s/m] per bond: c_n = 2γ√(m* k_n), c_t = 2γ√((2/7) m* k_t),
+    m* = m_i m_j / (m_i + m_j)."""
+    m = np.asarray(m, dtype=np.float64)
+    mstar = m[bi] * m[bj] / (m[bi] + m[bj])
+    out = np.empty((len(bi), 2))
+    out[:, 0] = 2.0 * gamma * np.sqrt(mstar * kn)
+    out[:, 1] = 2.0 * gamma * np.sqrt(2.0 / 7.0 * mstar * kt)
+    return out
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def cos_sin_small(a):
+    """cos a, sin a; Taylor series to a⁸ / a⁹ below |a| = 0.01 rad (error < 1e-22; the per-step
+    spin of a pair is ~1e-4 rad), math.cos / math.sin above."""
+    if abs(a) < 0.01:
+        a2 = a * a
+        c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 / 40320.0)))
+        s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 / 362880.0))))
+        return c, s
+    return math.cos(a), math.sin(a)
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
                 normal, ft, fx, moment, force, fdamp, cdamp, torque_i, torque_j, branch,
                 dist, law, dt):
     """Evaluate every bond once (prange over bonds; each iteration writes only bond b's slots)."""
@@ -45,7 +69,6 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
     shear_torque = law[SHEAR_TORQUE]
     cmom = law[MOMENTS_ON]
     mu = law[MU]
-    gamma = law[GAMMA]
     nb = bi.shape[0]
     for b in prange(nb):
         i = bi[b]
@@ -54,9 +77,10 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         dxy = x[i, 1] - x[j, 1]
         dxz = x[i, 2] - x[j, 2]
         d = math.sqrt(dxx * dxx + dxy * dxy + dxz * dxz)
-        nx = dxx / d
-        ny = dxy / d
-        nz = dxz / d
+        inv_d = 1.0 / d
+        nx = dxx * inv_d
+        ny = dxy * inv_d
+        nz = dxz * inv_d
         # carry the histories into the new frame: minimal rotation of the normal, then the mean
         # spin of the pair about the normal
         ox = normal[b, 0]
@@ -65,8 +89,7 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         wix, wiy, wiz = w[i, 0], w[i, 1], w[i, 2]
         wjx, wjy, wjz = w[j, 0], w[j, 1], w[j, 2]
         spin = 0.5 * dot(wix + wjx, wiy + wjy, wiz + wjz, nx, ny, nz) * dt
-        cs = math.cos(spin)
-        sn = math.sin(spin)
+        cs, sn = cos_sin_small(spin)
         tx, ty, tz = rotate_minimal(ft[b, 0], ft[b, 1], ft[b, 2], ox, oy, oz, nx, ny, nz)
         tx, ty, tz = rotate_about_cs(tx, ty, tz, nx, ny, nz, cs, sn)
         tn = dot(tx, ty, tz, nx, ny, nz)
@@ -107,11 +130,8 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
         trz = s02 * nx + s12 * ny + s22 * nz
         snn = dot(trx, try_, trz, nx, ny, nz)
         lateral = s00 + s11 + s22 - snn  # σ'_t1t1 + σ'_t2t2
-        mstar = m[i] * m[j] / (m[i] + m[j])
-        cn = 2.0 * gamma * math.sqrt(mstar * kn[b])
-        # tangential motion of a contact point of a sphere (I = 0.4 m R²) has the effective
-        # mass (2/7)·m*: the critical tangential damping uses it
-        ct = 2.0 * gamma * math.sqrt(2.0 / 7.0 * mstar * kt[b])
+        cn = cbond[b, 0]
+        ct = cbond[b, 1]
         fxx = 0.0
         fxy = 0.0
         fxz = 0.0
@@ -130,10 +150,10 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
                 px = gx - (tx + kt[b] * dvtx * dt)
                 py = gy - (ty + kt[b] * dvty * dt)
                 pz = gz - (tz + kt[b] * dvtz * dt)
-                pmag = math.sqrt(px * px + py * py + pz * pz)
-                gmag = math.sqrt(gx * gx + gy * gy + gz * gz)
-                if pmag > gmag:
-                    sc = gmag / pmag
+                pmag2 = px * px + py * py + pz * pz
+                gmag2 = gx * gx + gy * gy + gz * gz
+                if pmag2 > gmag2:
+                    sc = math.sqrt(gmag2 / pmag2)
                     px *= sc
                     py *= sc
                     pz *= sc
@@ -166,10 +186,10 @@ def bond_forces(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
                 tx -= kt[b] * dvtx * dt
                 ty -= kt[b] * dvty * dt
                 tz -= kt[b] * dvtz * dt
-                tmag = math.sqrt(tx * tx + ty * ty + tz * tz)
+                tmag2 = tx * tx + ty * ty + tz * tz
                 tmax = mu * fn
-                if tmag > tmax:
-                    sc = tmax / tmag
+                if tmag2 > tmax * tmax:
+                    sc = tmax / math.sqrt(tmag2)
                     tx *= sc
                     ty *= sc
                     tz *= sc

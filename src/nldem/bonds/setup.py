@@ -9,6 +9,7 @@ from ..errors import ConfigError
 from ..material import Material
 from ..state import BondState, ParticleState
 from . import areas as _areas
+from .ordering import spatial_order
 from .build import (build_bonds, incidence, remove_inside, skin_from_bonds, skin_from_sdf,
                     stress_sources, tolerance_for_coordination)
 
@@ -18,7 +19,8 @@ class BondedSpecimen:
     particles: ParticleState
     bonds: BondState
     tolerance: float          # gap tolerance used [m]
-    kept: np.ndarray          # indices of the input spheres kept (inside spheres removed)
+    kept: np.ndarray          # input sphere of each particle (inside spheres removed; the
+                              # particles are in Morton order, see nldem.bonds.ordering)
     area_scale: float         # global area factor of the volume-consistent option (1 = paper)
     paper_volume_fraction: float  # Σ V_i / V_specimen with the paper's areas
 
@@ -26,7 +28,8 @@ class BondedSpecimen:
 def bonded_specimen(x, r, material: Material, *, coordination: float = 10.0,
                     tolerance: float | None = None, area: str = "consistent",
                     sdf=None, specimen_volume: float | None = None) -> BondedSpecimen:
-    """Bond a packing and set up its areas (DESIGN §1.1–1.3).
+    """Bond a packing and set up its areas (DESIGN §1.1–1.3). The particles come out in Morton
+    order (``kept[k]`` is the input sphere of particle k), the bonds sorted by (i, j).
 
     coordination: target mean bonds per particle (used when ``tolerance`` is None);
     tolerance: gap tolerance [m] (pair bonded when g ≤ 2·tol);
@@ -37,6 +40,7 @@ def bonded_specimen(x, r, material: Material, *, coordination: float = 10.0,
     x = np.asarray(x, dtype=np.float64)
     r = np.asarray(r, dtype=np.float64)
     keep = remove_inside(x, r)
+    keep = keep[spatial_order(x[keep])]
     x, r = x[keep], r[keep]
     if tolerance is None:
         tolerance = tolerance_for_coordination(x, r, coordination)

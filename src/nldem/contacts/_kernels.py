@@ -18,11 +18,11 @@ import math
 
 from numba import njit, prange
 
-from .._vec import cross, dot, rotate_about, rotate_minimal
+from .._vec import FASTMATH, cross, dot, rotate_about, rotate_minimal
 from ..material import GAMMA, HERTZ, MU, NU, SHEAR_MOD, YOUNG
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torque_i, torque_j,
                    branch, dist, law, dt):
     young = law[YOUNG]
@@ -139,7 +139,7 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torqu
         torque_j[c, 2] = c2z
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def max_displacement_sq(x, xref):
     """max_i |x_i − xref_i|² (for the Verlet rebuild test)."""
     n = x.shape[0]

@@ -23,6 +23,8 @@ import math
 
 from numba import njit, prange
 
+from .._vec import FASTMATH
+
 A_LIM = 0.5  # largest explicit damping number Δt λ(D)/m kept explicit (stable below 2)
 
 
@@ -55,7 +57,7 @@ def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
     return 1.0 - A_LIM * mass / (dt * g)
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def symplectic_euler(x, v, w, f, t, m, inertia, dmat, rmat, dt, alpha, gravity):
     n = x.shape[0]
     for i in prange(n):
@@ -91,7 +93,7 @@ def symplectic_euler(x, v, w, f, t, m, inertia, dmat, rmat, dt, alpha, gravity):
         x[i, 2] += v[i, 2] * dt
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def kinetic_energy(v, w, m, inertia):
     """½ Σ (m v² + I ω²) [J]."""
     e = 0.0

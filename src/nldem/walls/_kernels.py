@@ -14,14 +14,15 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
-from .._vec import cross, dot
+from .._vec import FASTMATH, cross, dot
 from ..assembly._kernels import add_damping
 from ..material import GAMMA, HERTZ, NU, SHEAR_MOD, YOUNG
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
 def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, dmat, rmat, law, dt):
     nwall = wp.shape[0]
     n = x.shape[0]
@@ -118,3 +119,16 @@ def wall_forces(x, v, w, r, m, wp, wn, wv, wmu, wrad, ftw, fw, f, t, sraw, dmat,
             sraw[i, 2, 0] += ez * lx
             sraw[i, 2, 1] += ez * ly
             sraw[i, 2, 2] += ez * lz
+
+
+@njit(cache=True, fastmath=FASTMATH)
+def wall_reactions(fw):
+    """Force of the specimen on each wall [N], ``[nw, 3]``: −Σ_i fw[i, k] (serial sum in particle
+    order, so the result does not depend on the thread count)."""
+    n, nwall = fw.shape[0], fw.shape[1]
+    out = np.zeros((nwall, 3))
+    for i in range(n):
+        for k in range(nwall):
+            for c in range(3):
+                out[k, c] -= fw[i, k, c]
+    return out

@@ -66,4 +66,6 @@ class WallSet:
 
     def reactions(self) -> np.ndarray:
         """Force of the specimen on each wall [N], ``[nw, 3]`` (= −Σ_i force of wall on i)."""
-        return -self.contact_force.sum(axis=0)
+        from ._kernels import wall_reactions
+
+        return wall_reactions(self.contact_force)
