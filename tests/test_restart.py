@@ -40,18 +40,16 @@ def test_restart_reproduces_the_uninterrupted_run_bit_for_bit(tmp_path):
 def test_sigint_writes_a_checkpoint_that_resumes(tmp_path):
     out = tmp_path / "run"
     cmd = [sys.executable, "-m", "nldem.cli", "run", "elastic", "--quiet", "--out", str(out)]
-    for o in ["specimen.count=300", "loading.hold=20000", "output.vtk_frames=0", "output.plot=false"]:
+    for o in ["specimen.count=300", "loading.hold=10000000", "output.vtk_frames=0", "output.plot=false"]:
         cmd += ["--set", o]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while not (out / "history.csv").exists() and time.time() < deadline:
+    while not (out / "config.toml").exists() and time.time() < deadline:
         time.sleep(0.2)
     time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
-    if proc.returncode == 0:
-        pytest.skip("the run finished before the signal arrived")
     assert proc.returncode == 130, err
     assert "nldem resume" in err
     summary = json.loads((out / "summary.json").read_text())
@@ -135,3 +133,35 @@ def test_corrupted_checkpoint_and_packing_files_give_only_project_errors(saved_f
                 pass
 
     check()
+
+
+def _tiny_sim():
+    from nldem.io.config import load_config
+    from nldem.scenarios.runner import build
+
+    _, sim, _ = build(load_config("ucs", TINY_UCS))
+    return sim
+
+
+def test_an_ejected_unbonded_particle_is_stopped_and_counted_not_an_error():
+    from nldem.monitor import Monitor
+
+    sim = _tiny_sim()
+    mon = Monitor(sim)
+    k = 7
+    sim.b.intact[(sim.b.i == k) | (sim.b.j == k)] = 0  # a loose fragment
+    sim.p.x[k] = mon.hi + 1.0
+    sim.p.v[k] = [30.0, 0.0, 0.0]
+    mon.check(sim)
+    assert mon.ejected.sum() == 1 and mon.ejected[k]
+    assert np.all(sim.p.v[k] == 0.0)
+
+
+def test_a_bonded_particle_far_outside_the_box_is_an_instability():
+    from nldem.monitor import Monitor
+
+    sim = _tiny_sim()
+    mon = Monitor(sim)
+    sim.p.x[7] = mon.hi + 1.0
+    with pytest.raises(InstabilityError, match="particle 7 left the domain"):
+        mon.check(sim)

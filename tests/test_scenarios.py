@@ -23,7 +23,7 @@ def ucs(tmp_path_factory):
 
 def test_ucs_runs_to_failure_and_writes_every_output(ucs):
     out, s = ucs
-    assert s["complete"] and s["stopped_by"] == "drop"
+    assert s["complete"] and s["stopped_by"] in ("drop", "after_peak")
     assert s["broken_bonds"] > 0.1 * s["bonds"]
     assert 20e6 < s["peak_stress"] < 150e6
     for name in ("summary.json", "history.csv", "config.toml", "ucs.png", "ucs_damage.png",
@@ -61,7 +61,7 @@ def test_bts_and_shear_run_to_failure(tmp_path, name, key):
     count = 1500 if name == "bts" else 3000
     s = run(name, [f"specimen.count={count}", "loading.velocity=0.4"] + FAST, out_dir=tmp_path, quiet=True)
     assert s["complete"] and s["broken_bonds"] > 0 and s[key] > 0
-    assert s["stopped_by"] == "drop"
+    assert s["stopped_by"] in ("drop", "after_peak")
     assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}_damage.png").is_file()
 
 
@@ -101,3 +101,55 @@ def test_a_failed_run_leaves_no_half_written_summary(tmp_path, monkeypatch):
         run("ucs", ["specimen.count=300", "loading.velocity=0.5"] + FAST, out_dir=tmp_path / "c", quiet=True)
     assert not (tmp_path / "c" / "summary.json").exists()
     assert not list((tmp_path / "c").glob("*.tmp*"))
+
+
+class _Curve:
+    """A stand-in for the Simulation with a prescribed load–strain curve (stop-rule test)."""
+    broken_bonds = 1
+
+    def __init__(self):
+        self.time = 0.0
+        self.step_count = 0
+
+    def kinetic_energy(self):
+        return 0.0
+
+
+def _stop_point(curve, after_peak, drop=0.5):
+    from nldem.scenarios.loadtest import LoadTest
+
+    cfg = {"stop": {"max_strain": 100.0, "drop_fraction": drop, "after_peak": after_peak}}
+
+    class T(LoadTest):
+        name = "t"
+
+        def load(self, sim):
+            return curve(sim.time)
+
+        def strain(self, sim):
+            return sim.time
+
+    t = T(cfg)
+    sim = _Curve()
+    t.start(sim)
+    for k in range(1, 10001):
+        sim.time = k * 1e-3
+        t.record(sim)
+        if t.should_stop(sim, None):
+            return sim.time, t.summarize_peak(None)["stopped_by"]
+    return None, None
+
+
+def test_stop_rule_drop_and_after_peak():
+    # rise to 1 at strain 1, then a residual plateau at 0.7: no 50% drop ever
+    plateau = lambda e: e if e <= 1.0 else max(0.7, 1.0 - 3.0 * (e - 1.0))
+    at, why = _stop_point(plateau, after_peak=0.5)
+    assert why == "after_peak" and at == pytest.approx(1.5, abs=2e-3)
+    assert _stop_point(plateau, after_peak=0.0) == (None, None)  # off: runs to the limit
+    # a sharp drop stops by "drop" before the after-peak strain
+    brittle = lambda e: e if e <= 1.0 else 1.0 - 5.0 * (e - 1.0)
+    at, why = _stop_point(brittle, after_peak=0.5)
+    assert why == "drop" and at == pytest.approx(1.1, abs=2e-3)
+    # a hardening curve never stops on after_peak (the peak moves with the load)
+    at, _ = _stop_point(lambda e: e, after_peak=0.5)
+    assert at is None

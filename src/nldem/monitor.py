@@ -4,6 +4,11 @@ Checks, every history row: non-finite positions or velocities; kinetic energy ab
 done by the walls (impossible in a damped system: energy is being created); particles far
 outside the initial bounding box; bonds compressed beyond half their initial length; unbonded
 contacts overlapping by more than half the smaller radius.
+
+A particle far outside the box with no intact bond is an ejected fragment (spalling from a broken
+specimen is physical, and a loose sphere squeezed out between plates can fly far): it is not an
+error. It is stopped there (velocity and spin zeroed, so that it does not travel on for ever) and
+counted in :attr:`Monitor.ejected`. A particle outside the box that is still bonded is an error.
 """
 from __future__ import annotations
 
@@ -23,6 +28,7 @@ class Monitor:
         self.min_stretch = min_stretch
         self.max_overlap = max_overlap
         self.e_floor = None
+        self.ejected = np.zeros(len(x), dtype=bool)
 
     def _advice(self, sim) -> str:
         return (f"time step {sim.dt:.3g} s = {sim.dt / sim.critical_time_step:.2f} × the critical "
@@ -37,6 +43,15 @@ class Monitor:
             raise InstabilityError(f"particle {k} has a non-finite position or velocity at step "
                                    f"{sim.step_count}: {self._advice(sim)}")
         out = ((p.x < self.lo) | (p.x > self.hi)).any(axis=1)
+        if out.any():
+            b = sim.b
+            ok = b.intact == 1
+            bonded = (np.bincount(b.i[ok], minlength=p.n) + np.bincount(b.j[ok], minlength=p.n)) > 0
+            loose = out & ~bonded
+            self.ejected |= loose
+            p.v[self.ejected] = 0.0
+            p.w[self.ejected] = 0.0
+            out &= bonded
         if out.any():
             k = int(np.flatnonzero(out)[0])
             raise InstabilityError(f"particle {k} left the domain at step {sim.step_count} "

@@ -262,11 +262,12 @@ SCHEMA: dict[str, Field] = {
     "experiment.label":          F(str,   "experiment", doc="legend of the band"),
 
     "stop.drop_fraction":        F(float, 0.5, min=0, max=1, min_exclusive=True, max_exclusive=True, doc="stop when the load drops to this fraction of its peak"),
+    "stop.after_peak":           F(float, 0.5, min=0, doc="stop when the strain has passed its value at the peak by this fraction of it, the load being below the peak (0 = off)"),
     "stop.max_strain":           F(float, 0.01, min=0, min_exclusive=True, doc="stop at this axial strain"),
     "stop.max_time":             F(float, 1.0, "s", min=0, min_exclusive=True, doc="stop at this simulated time"),
 
     "solver.time_step":          F(float, 0.0, "s", min=0, doc="time step; 0 = automatic"),
-    "solver.safety_factor":      F(float, 0.5, min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
+    "solver.safety_factor":      F(float, 0.7, min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
     "solver.local_damping":      F(float, 0.0, min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
     "solver.threads":            F(int,   0, min=0, doc="numba threads; 0 = all cores"),
     "solver.max_steps":          F(int,   0, min=0, doc="step limit; 0 = unlimited"),

@@ -2,7 +2,10 @@
 
 Peak tracking and the stop rule: the run ends when, after the peak, the load has fallen below
 ``stop.drop_fraction`` of it (with at least one broken bond, so that start-up noise cannot end
-it), or when ``stop.max_strain`` / ``stop.max_time`` is reached.
+it); or when the strain has passed its value at the peak by ``stop.after_peak`` of it with the
+load below the peak (a specimen whose broken bonds still carry a residual load — Rankine leaves
+compressed bond chains intact — need not be driven to a 50% drop); or when ``stop.max_strain`` /
+``stop.max_time`` is reached. ``summary.json``'s ``stopped_by``: "drop", "after_peak", "limit".
 """
 from __future__ import annotations
 
@@ -38,11 +41,17 @@ class LoadTest(Scenario):
         return {"step": sim.step_count, "time": sim.time, "strain": eps, self.load_column: value,
                 "broken_bonds": sim.broken_bonds, "kinetic_energy": sim.kinetic_energy()}
 
+    def _past_peak(self) -> bool:
+        k = self.cfg["stop"]["after_peak"]
+        return bool(k > 0 and self.peak > 0 and self._last < self.peak and self.peak_strain > 0
+                    and self._last_strain >= (1.0 + k) * self.peak_strain)
+
     def should_stop(self, sim, history) -> bool:
         if self._last_strain >= self.cfg["stop"]["max_strain"]:
             return True
-        dropped = self._last < self.cfg["stop"]["drop_fraction"] * self.peak
-        return bool(dropped and self.peak > 0 and sim.broken_bonds > 0 and sim.time > self.peak_time)
+        if sim.broken_bonds == 0 or self.peak <= 0 or sim.time <= self.peak_time:
+            return False
+        return bool(self._last < self.cfg["stop"]["drop_fraction"] * self.peak or self._past_peak())
 
     def progress_text(self, row) -> str:
         v = row[self.load_column]
@@ -56,7 +65,12 @@ class LoadTest(Scenario):
         return vals or None
 
     def summarize_peak(self, history) -> dict:
-        stopped = "drop" if self._last < self.cfg["stop"]["drop_fraction"] * self.peak else "limit"
+        if self._last < self.cfg["stop"]["drop_fraction"] * self.peak:
+            stopped = "drop"
+        elif self._past_peak():
+            stopped = "after_peak"
+        else:
+            stopped = "limit"
         return {"peak_time": self.peak_time, "peak_strain": self.peak_strain, "stopped_by": stopped}
 
     def damage_plot(self, sim, path, normal_axis=1) -> None:

@@ -115,7 +115,7 @@ class Interrupted(NldemError):
     """The run was stopped by a signal after writing a checkpoint and a partial summary."""
 
 
-def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True) -> dict:
+def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True, ejected=0) -> dict:
     p, b = sim.p, sim.b
     return {
         "scenario": scen.name, "complete": complete,
@@ -128,6 +128,7 @@ def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True) -> d
         "mean_coordination": 2.0 * b.nb / p.n, "bond_tolerance": spec.tolerance,
         "area_scale": spec.area_scale, "paper_volume_fraction": spec.paper_volume_fraction,
         "memory_per_bond_bytes": b.nbytes_per_bond(),
+        "ejected_particles": int(ejected),
     }
 
 
@@ -196,7 +197,8 @@ def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
 
     def partial(reason: str, wall: float) -> dict:
         hist.flush()
-        summ = _common_summary(scen, sim, spec, wall, setup_s, threads, complete=False)
+        summ = _common_summary(scen, sim, spec, wall, setup_s, threads, complete=False,
+                               ejected=monitor.ejected.sum())
         summ["stopped_by"] = reason
         write_summary(out / "summary.json", summ)
         return summ
@@ -251,7 +253,7 @@ def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
     if frames > 0:
         write_frame(vtk, sim)
     history = {c: np.asarray(v) for c, v in rows.items()}
-    summary = _common_summary(scen, sim, spec, wall, setup_s, threads)
+    summary = _common_summary(scen, sim, spec, wall, setup_s, threads, ejected=monitor.ejected.sum())
     summary.update(scen.summarize(sim, history))
     if cfg["output"]["plot"]:
         scen.plot(history, out / f"{scen.name}.png")
