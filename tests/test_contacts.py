@@ -144,3 +144,17 @@ def test_block_on_incline_slides_at_tan_theta_equal_mu(mu):
     v_expect = 9.81 * (np.sin(th) - mu * np.cos(th)) * T_SLIDE
     assert abs(v_stick) < 0.05 * v_expect
     assert v_slide == pytest.approx(v_expect, rel=0.1)
+
+
+@pytest.mark.parametrize("keep_poisson", [False, True])
+def test_broken_bond_in_compression_ignores_the_lateral_stress_unless_asked(keep_poisson):
+    # DESIGN §1.10: a broken bond pushes with k_n δ only; with contact.broken_poisson the
+    # Poisson term −ν A (σ'_t1t1 + σ'_t2t2) stays (lateral compression adds to F_n)
+    s = bond_pair(radius=R, options=LawOptions(restitution=1.0, broken_poisson=keep_poisson))
+    s.b.intact[:] = 0
+    s.p.x[0, 0] -= 1e-7  # δ = 1e-7 m along the bond axis x
+    lateral = -5e6  # σ_yy = σ_zz = −5 MPa in both particles, σ_xx = 0
+    s.p.sigma[:] = np.diag([0.0, lateral, lateral])
+    s.compute_forces()
+    expected = s.b.kn[0] * 1e-7 - (NU * s.b.area[0] * 2 * lateral if keep_poisson else 0.0)
+    assert s.p.f[0, 0] == pytest.approx(expected, rel=1e-9)

@@ -7,8 +7,9 @@ from nldem.bonds.reference import bond_forces_reference
 from nldem.material import GAMMA, LawOptions, Material
 
 
-@pytest.mark.parametrize("seed,spin_scale", [(0, 10.0), (1, 10.0), (2, 10.0), (3, 3e5)])
-def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale):
+@pytest.mark.parametrize("seed,spin_scale,broken_poisson", [(0, 10.0, False), (1, 10.0, True),
+                                                            (2, 10.0, False), (3, 3e5, True)])
+def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale, broken_poisson):
     """spin_scale: angular velocities [rad/s]; 3e5 puts the pair spins (~0.03 rad) past the
     kernel's small-angle series, 10 inside it."""
     rng = np.random.default_rng(seed)
@@ -35,7 +36,8 @@ def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale):
     m = rng.uniform(1e-5, 3e-5, n)
     a = rng.normal(scale=5e6, size=(n, 3, 3))
     sigma = 0.5 * (a + np.swapaxes(a, 1, 2))
-    law = LawOptions(restitution=0.3, shear_torque=bool(seed % 2), friction=0.3).table(Material(e, 0.2))
+    law = LawOptions(restitution=0.3, shear_torque=bool(seed % 2), friction=0.3,
+                     broken_poisson=broken_poisson).table(Material(e, 0.2))
     dt = 1e-7
     ref = bond_forces_reference(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
                                 normal.copy(), ft.copy(), moment.copy(), law, dt)

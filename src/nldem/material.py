@@ -21,7 +21,8 @@ GAMMA = 6         # viscous damping ratio γ (1 = critical)
 YOUNG = 7         # Young's modulus E [Pa] (contact stiffness of unbonded pairs)
 SHEAR_MOD = 8     # shear modulus G [Pa]
 HERTZ = 9         # 1.0: Hertz–Mindlin law for unbonded contacts, 0.0: linear
-NLAW = 10
+BROKEN_POISSON = 10  # 1.0: broken bonds in compression keep the Poisson term (DESIGN §1.10: off)
+NLAW = 11
 
 
 def damping_ratio(restitution: float) -> float:
@@ -64,6 +65,7 @@ class LawOptions:
     restitution: float = 0.0
     hertz: bool = False
     symmetrisation: str = "average"  # or "max_magnitude"
+    broken_poisson: bool = False
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -78,4 +80,5 @@ class LawOptions:
         t[YOUNG] = material.young_modulus
         t[SHEAR_MOD] = material.shear_modulus
         t[HERTZ] = float(self.hertz)
+        t[BROKEN_POISSON] = float(self.broken_poisson)
         return t

@@ -17,8 +17,10 @@ averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
   motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²); both are constant per bond and
   precomputed once by :func:`damping_coefficients`.
 
-A broken bond is a frictional contact: no tension (F_n ≥ 0, zero when δ ≤ 0), Poisson term only in
-compression, |F_t| ≤ μ F_n, no moments, no extra shear force.
+A broken bond is a frictional contact (DESIGN §1.10): F_n = k_n δ in compression (δ > 0), zero
+otherwise; |F_t| ≤ μ F_n, no moments, no extra shear force. With the law switch BROKEN_POISSON the
+Poisson term stays on in compression (F_n = max(0, k_n δ − ν A (σ'_t1t1 + σ'_t2t2))), the choice
+of the first version of nldem.
 
 The kernel writes per bond the elastic force on i (used by the stress tensor), the damping force
 on i and its coefficients (c_n, c_t) — the integrator treats the damping semi-implicitly — and
@@ -32,7 +34,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._vec import FASTMATH, cross, dot, rotate_about_cs, rotate_minimal
-from ..material import MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
+from ..material import BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
 
 
 def damping_coefficients(m, bi, bj, kn, kt, gamma):
@@ -69,6 +71,7 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
     shear_torque = law[SHEAR_TORQUE]
     cmom = law[MOMENTS_ON]
     mu = law[MU]
+    broken_poisson = law[BROKEN_POISSON]
     nb = bi.shape[0]
     for b in prange(nb):
         i = bi[b]
@@ -180,7 +183,7 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
             my = 0.0
             mz = 0.0
             if delta > 0.0:
-                fn = kn[b] * delta - poisson * nu * a * lateral
+                fn = kn[b] * delta - broken_poisson * poisson * nu * a * lateral
                 if fn < 0.0:
                     fn = 0.0
                 tx -= kt[b] * dvtx * dt

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..material import GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
+from ..material import BROKEN_POISSON, GAMMA, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
 
 
 def _rot_minimal(v, o, n):
@@ -63,7 +63,7 @@ def bond_forces_reference(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, kt
     mo = np.where(ok[:, None] & (cmom != 0), mo - cmom * (kb[:, None] * bend + (ktw * tw)[:, None] * n), 0.0)
     # broken bonds: compression only, Coulomb cap, no moments, no extra shear
     comp = ~ok & (delta > 0)
-    fn_b = np.maximum(fn, 0.0)
+    fn_b = np.maximum(kn * delta - law[BROKEN_POISSON] * poisson * nu * area * lateral, 0.0)
     tmag = np.linalg.norm(t_new, axis=1)
     cap = mu * fn_b
     slide = comp & (tmag > cap)

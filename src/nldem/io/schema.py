@@ -252,6 +252,7 @@ SCHEMA: dict[str, Field] = {
     "contact.wall_friction":     F(float, 0.1, min=0, doc="particle-wall Coulomb friction coefficient"),
     "contact.restitution":       F(float, 0.0, min=0, max=1, doc="coefficient of restitution"),
     "contact.law":               F(str,   "linear", choices=("linear", "hertz"), doc="unbonded contact law"),
+    "contact.broken_poisson":    F(bool,  False, doc="broken bonds in compression keep the non-local Poisson term (DESIGN §1.10: k_n δ only)"),
 
     "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative plate velocity"),
     "loading.strain":            F(float, 2e-4, min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),

@@ -20,7 +20,8 @@ def law_options_from(cfg) -> LawOptions:
         poisson_term=b["poisson_term"], shear_term=b["shear_term"], shear_torque=b["shear_torque"],
         moment_coefficient=b["moment_coefficient"] if b["moments"] else 0.0,
         friction=c["friction"], wall_friction=c["wall_friction"], restitution=c["restitution"],
-        hertz=c["law"] == "hertz", symmetrisation=b["symmetrisation"])
+        hertz=c["law"] == "hertz", symmetrisation=b["symmetrisation"],
+        broken_poisson=c["broken_poisson"])
 
 
 def shape_from(cfg):
