@@ -24,25 +24,31 @@ from pathlib import Path
 SURFACES = {"rankine": [], "mohr_coulomb": ["failure.cohesion=14.5e6", "failure.friction_angle=60"]}
 
 
-def _one(scenario, surface, seed, out: Path, threads: int, extra: list[str]) -> dict:
-    folder = out / f"{scenario}_{surface}_s{seed}"
+def run_one(scenario, folder: Path, overrides: list[str], threads: int) -> dict:
+    """`nldem run` in a subprocess (so that the thread count is honoured) into ``folder``; the
+    summary, or {"failed": True, ...}. A folder with a complete summary is not run again."""
     summ = folder / "summary.json"
     if summ.exists():
         s = json.loads(summ.read_text())
         if s.get("complete"):
             return s
     cmd = [sys.executable, "-m", "nldem.cli", "run", scenario, "--quiet", "--out", str(folder),
-           "--overwrite", "--set", f"failure.surface={surface}", "--set", f"specimen.seed={seed}"]
-    for kv in SURFACES[surface] + list(extra):
+           "--overwrite"]
+    for kv in overrides:
         cmd += ["--set", kv]
     env = dict(os.environ, NUMBA_NUM_THREADS=str(threads))
     folder.parent.mkdir(parents=True, exist_ok=True)
-    log = out / f"{scenario}_{surface}_s{seed}.log"
+    log = folder.parent / f"{folder.name}.log"
     with open(log, "w") as fh:
         rc = subprocess.run(cmd, env=env, stdout=fh, stderr=subprocess.STDOUT).returncode
     if rc != 0 or not summ.exists():
         return {"scenario": scenario, "failed": True, "rc": rc, "log": str(log)}
     return json.loads(summ.read_text())
+
+
+def _one(scenario, surface, seed, out: Path, threads: int, extra: list[str]) -> dict:
+    over = [f"failure.surface={surface}", f"specimen.seed={seed}"] + SURFACES[surface] + list(extra)
+    return run_one(scenario, out / f"{scenario}_{surface}_s{seed}", over, threads)
 
 
 def _row(key, s) -> dict:
