@@ -19,6 +19,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from scenarios_table import run_one  # noqa: E402
 
+MC = ["failure.surface=mohr_coulomb", "failure.cohesion=14.5e6", "failure.friction_angle=60"]
 VARIANTS = {
     "baseline": [],
     "broken bonds keep the Poisson term": ["contact.broken_poisson=true"],
@@ -29,8 +30,9 @@ VARIANTS = {
     "restitution 0.5 (less damping)": ["contact.restitution=0.5"],
     "safety factor 0.5": ["solver.safety_factor=0.5"],
     "loading 0.05 m/s (paper rate)": ["loading.velocity=0.05"],
-    "Mohr-Coulomb c=14.5 MPa, phi=60": ["failure.surface=mohr_coulomb", "failure.cohesion=14.5e6",
-                                        "failure.friction_angle=60"],
+    "radius ratio 1.5 (narrower sizes)": ["specimen.radius_ratio=1.5"],
+    "Mohr-Coulomb c=14.5 MPa, phi=60": MC,
+    "Mohr-Coulomb, radius ratio 1.5": MC + ["specimen.radius_ratio=1.5"],
 }
 
 
