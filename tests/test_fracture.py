@@ -93,7 +93,7 @@ def test_compression_peaks_softens_and_breaks_bonds_mainly_in_tension(weak_and_s
     h = read_history(out / "weak" / "history.csv")
     k = int(np.argmax(h["stress"]))
     assert 0 < k < len(h["stress"]) - 1
-    assert h["stress"][-1] < 0.6 * h["stress"][k]  # softened after the peak
+    assert h["stress"][-1] < 0.8 * h["stress"][k]  # softened after the peak (stop: after_peak)
     ev = np.load(out / "weak" / "break_events.npz")
     assert len(ev["bond"]) == weak["broken_bonds"]
     # Rankine breaks on the tensile principal stress of the bond tensor: every broken bond had

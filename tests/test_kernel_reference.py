@@ -53,3 +53,48 @@ def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale, broken_poisso
                      ("normal", nrm)]:
         scale = np.abs(ref[key]).max()
         np.testing.assert_allclose(got, ref[key], rtol=0, atol=1e-12 * scale, err_msg=key)
+
+
+@pytest.mark.parametrize("seed,hertz", [(0, False), (1, True), (2, False)])
+def test_contact_kernel_matches_the_numpy_reference(seed, hertz):
+    from nldem.contacts._kernels import contact_forces
+    from nldem.contacts.reference import contact_forces_reference
+
+    rng = np.random.default_rng(seed)
+    nc = 200
+    n = 2 * nc  # independent pairs (2c, 2c+1), relabelled at random
+    perm = rng.permutation(n)
+    ci, cj = perm[0::2], perm[1::2]
+    r = rng.uniform(1e-3, 2e-3, size=n)
+    x = np.zeros((n, 3))
+    x[cj] = rng.uniform(0, 0.02, size=(nc, 3))
+    u = rng.normal(size=(nc, 3))
+    u /= np.linalg.norm(u, axis=1)[:, None]
+    gap = (r[ci] + r[cj]) * rng.uniform(-0.02, 0.02, nc)  # half the pairs overlap, half apart
+    x[ci] = x[cj] + u * (r[ci] + r[cj] + gap)[:, None]
+    normal = (x[ci] - x[cj]) / np.linalg.norm(x[ci] - x[cj], axis=1)[:, None]
+    normal = normal + rng.normal(scale=1e-3, size=(nc, 3))
+    normal /= np.linalg.norm(normal, axis=1)[:, None]
+    # springs from 0 to beyond the Coulomb cap (μ F_n ≲ 2 kN): sticking and sliding pairs
+    ft = rng.normal(scale=1e3, size=(nc, 3)) * (rng.uniform(size=nc) < 0.8)[:, None]
+    ft -= np.sum(ft * normal, axis=1)[:, None] * normal
+    v = rng.normal(scale=0.1, size=(n, 3))
+    w = rng.normal(scale=10.0, size=(n, 3))
+    m = rng.uniform(1e-5, 3e-5, n)
+    law = LawOptions(restitution=0.3, friction=0.3, hertz=hertz).table(Material(40e9, 0.2))
+    dt = 1e-7
+    ref = contact_forces_reference(x, v, w, r, m, ci, cj, ft.copy(), normal.copy(), law, dt)
+    out = {k: np.zeros((nc, 3)) for k in ("force", "fdamp", "torque_i", "torque_j")}
+    ftk, nrm = ft.copy(), normal.copy()
+    contact_forces(x, v, w, r, m, ci.astype(np.int64), cj.astype(np.int64), ftk, nrm, out["force"],
+                   out["fdamp"], np.zeros((nc, 2)), out["torque_i"], out["torque_j"], np.zeros(nc),
+                   np.zeros(nc), law, dt)
+    assert 0.2 < np.mean(np.any(ref["force"] != 0, axis=1)) < 0.8  # in contact and apart
+    fn = np.sum(ref["force"] * ref["normal"], axis=1)
+    tmag = np.linalg.norm(ref["ft"], axis=1)
+    sliding = (fn > 0) & np.isclose(tmag, 0.3 * fn, rtol=1e-9)
+    assert 0.05 < np.mean(sliding) and np.mean((fn > 0) & ~sliding) > 0.05  # slide and stick
+    for key, got in [("force", out["force"]), ("fdamp", out["fdamp"]), ("torque_i", out["torque_i"]),
+                     ("torque_j", out["torque_j"]), ("ft", ftk), ("normal", nrm)]:
+        scale = np.abs(ref[key]).max()
+        np.testing.assert_allclose(got, ref[key], rtol=0, atol=1e-12 * scale, err_msg=key)

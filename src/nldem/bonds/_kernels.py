@@ -33,7 +33,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .._vec import FASTMATH, cross, dot, rotate_about_cs, rotate_minimal
+from .._pair import carry, contact_velocity, lever_torques, pair_normal, pair_spin
+from .._vec import FASTMATH, dot
 from ..material import BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
 
 
@@ -46,18 +47,6 @@ def damping_coefficients(m, bi, bj, kn, kt, gamma):
     out[:, 0] = 2.0 * gamma * np.sqrt(mstar * kn)
     out[:, 1] = 2.0 * gamma * np.sqrt(2.0 / 7.0 * mstar * kt)
     return out
-
-
-@njit(cache=True, inline="always", fastmath=FASTMATH)
-def cos_sin_small(a):
-    """cos a, sin a; Taylor series to a⁸ / a⁹ below |a| = 0.01 rad (error < 1e-22; the per-step
-    spin of a pair is ~1e-4 rad), math.cos / math.sin above."""
-    if abs(a) < 0.01:
-        a2 = a * a
-        c = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0 - a2 * (1.0 / 720.0 - a2 / 40320.0)))
-        s = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0 - a2 * (1.0 / 5040.0 - a2 / 362880.0))))
-        return c, s
-    return math.cos(a), math.sin(a)
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
@@ -76,31 +65,19 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
     for b in prange(nb):
         i = bi[b]
         j = bj[b]
-        dxx = x[i, 0] - x[j, 0]
-        dxy = x[i, 1] - x[j, 1]
-        dxz = x[i, 2] - x[j, 2]
-        d = math.sqrt(dxx * dxx + dxy * dxy + dxz * dxz)
-        inv_d = 1.0 / d
-        nx = dxx * inv_d
-        ny = dxy * inv_d
-        nz = dxz * inv_d
+        d, nx, ny, nz = pair_normal(x, i, j)
         # carry the histories into the new frame: minimal rotation of the normal, then the mean
         # spin of the pair about the normal
         ox = normal[b, 0]
         oy = normal[b, 1]
         oz = normal[b, 2]
-        wix, wiy, wiz = w[i, 0], w[i, 1], w[i, 2]
-        wjx, wjy, wjz = w[j, 0], w[j, 1], w[j, 2]
-        spin = 0.5 * dot(wix + wjx, wiy + wjy, wiz + wjz, nx, ny, nz) * dt
-        cs, sn = cos_sin_small(spin)
-        tx, ty, tz = rotate_minimal(ft[b, 0], ft[b, 1], ft[b, 2], ox, oy, oz, nx, ny, nz)
-        tx, ty, tz = rotate_about_cs(tx, ty, tz, nx, ny, nz, cs, sn)
+        cs, sn = pair_spin(w, i, j, nx, ny, nz, dt)
+        tx, ty, tz = carry(ft[b, 0], ft[b, 1], ft[b, 2], ox, oy, oz, nx, ny, nz, cs, sn)
         tn = dot(tx, ty, tz, nx, ny, nz)
         tx -= tn * nx
         ty -= tn * ny
         tz -= tn * nz
-        mx, my, mz = rotate_minimal(moment[b, 0], moment[b, 1], moment[b, 2], ox, oy, oz, nx, ny, nz)
-        mx, my, mz = rotate_about_cs(mx, my, mz, nx, ny, nz, cs, sn)
+        mx, my, mz = carry(moment[b, 0], moment[b, 1], moment[b, 2], ox, oy, oz, nx, ny, nz, cs, sn)
         normal[b, 0] = nx
         normal[b, 1] = ny
         normal[b, 2] = nz
@@ -109,16 +86,7 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
         aj = d - ai
         branch[b] = ai
         dist[b] = d
-        # velocity of the contact point on i relative to that on j
-        cix, ciy, ciz = cross(wix, wiy, wiz, -nx * ai, -ny * ai, -nz * ai)
-        cjx, cjy, cjz = cross(wjx, wjy, wjz, nx * aj, ny * aj, nz * aj)
-        dvx = v[i, 0] + cix - v[j, 0] - cjx
-        dvy = v[i, 1] + ciy - v[j, 1] - cjy
-        dvz = v[i, 2] + ciz - v[j, 2] - cjz
-        dvn = dot(dvx, dvy, dvz, nx, ny, nz)
-        dvtx = dvx - dvn * nx
-        dvty = dvy - dvn * ny
-        dvtz = dvz - dvn * nz
+        dvn, dvtx, dvty, dvtz = contact_velocity(v, w, i, j, nx, ny, nz, ai, aj)
         delta = d0[b] - d
         a = area[b]
         # bond tensor (seed Eq. 5) and its traction on the plane of normal n
@@ -164,9 +132,9 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
                 fxy = py
                 fxz = pz
             if cmom != 0.0:
-                dthx = (wix - wjx) * dt
-                dthy = (wiy - wjy) * dt
-                dthz = (wiz - wjz) * dt
+                dthx = (w[i, 0] - w[j, 0]) * dt
+                dthy = (w[i, 1] - w[j, 1]) * dt
+                dthz = (w[i, 2] - w[j, 2]) * dt
                 twist = dot(dthx, dthy, dthz, nx, ny, nz)
                 bx = dthx - twist * nx
                 by = dthy - twist * ny
@@ -230,11 +198,10 @@ def bond_forces(x, v, w, r, cbond, sigma, bi, bj, d0, area, kn, kt, kb, ktw, int
         qx = tx + fdtx + shear_torque * fxx
         qy = ty + fdty + shear_torque * fxy
         qz = tz + fdtz + shear_torque * fxz
-        c1x, c1y, c1z = cross(-nx * ai, -ny * ai, -nz * ai, qx, qy, qz)
+        c1x, c1y, c1z, c2x, c2y, c2z = lever_torques(nx, ny, nz, ai, aj, qx, qy, qz)
         torque_i[b, 0] = c1x + mx
         torque_i[b, 1] = c1y + my
         torque_i[b, 2] = c1z + mz
-        c2x, c2y, c2z = cross(nx * aj, ny * aj, nz * aj, -qx, -qy, -qz)
         torque_j[b, 0] = c2x - mx
         torque_j[b, 1] = c2y - my
         torque_j[b, 2] = c2z - mz

@@ -18,7 +18,8 @@ import math
 
 from numba import njit, prange
 
-from .._vec import FASTMATH, cross, dot, rotate_about, rotate_minimal
+from .._pair import carry, contact_velocity, lever_torques, pair_normal, pair_spin
+from .._vec import FASTMATH, dot
 from ..material import GAMMA, HERTZ, MU, NU, SHEAR_MOD, YOUNG
 
 
@@ -35,14 +36,8 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torqu
     for c in prange(nc):
         i = ci[c]
         j = cj[c]
-        dxx = x[i, 0] - x[j, 0]
-        dxy = x[i, 1] - x[j, 1]
-        dxz = x[i, 2] - x[j, 2]
-        d = math.sqrt(dxx * dxx + dxy * dxy + dxz * dxz)
+        d, nx, ny, nz = pair_normal(x, i, j)
         ov = r[i] + r[j] - d
-        nx = dxx / d
-        ny = dxy / d
-        nz = dxz / d
         ai = r[i] - 0.5 * ov
         branch[c] = ai
         dist[c] = d
@@ -55,22 +50,15 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torqu
                 fdamp[c, k] = 0.0
                 torque_i[c, k] = 0.0
                 torque_j[c, k] = 0.0
-                normal[c, k] = 0.0
             normal[c, 0] = nx
             normal[c, 1] = ny
             normal[c, 2] = nz
             continue
         aj = d - ai
-        ox = normal[c, 0]
-        oy = normal[c, 1]
-        oz = normal[c, 2]
-        wix, wiy, wiz = w[i, 0], w[i, 1], w[i, 2]
-        wjx, wjy, wjz = w[j, 0], w[j, 1], w[j, 2]
         tx, ty, tz = ft[c, 0], ft[c, 1], ft[c, 2]
         if tx != 0.0 or ty != 0.0 or tz != 0.0:
-            spin = 0.5 * dot(wix + wjx, wiy + wjy, wiz + wjz, nx, ny, nz) * dt
-            tx, ty, tz = rotate_minimal(tx, ty, tz, ox, oy, oz, nx, ny, nz)
-            tx, ty, tz = rotate_about(tx, ty, tz, nx, ny, nz, spin)
+            cs, sn = pair_spin(w, i, j, nx, ny, nz, dt)
+            tx, ty, tz = carry(tx, ty, tz, normal[c, 0], normal[c, 1], normal[c, 2], nx, ny, nz, cs, sn)
             tn = dot(tx, ty, tz, nx, ny, nz)
             tx -= tn * nx
             ty -= tn * ny
@@ -78,15 +66,7 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torqu
         normal[c, 0] = nx
         normal[c, 1] = ny
         normal[c, 2] = nz
-        cix, ciy, ciz = cross(wix, wiy, wiz, -nx * ai, -ny * ai, -nz * ai)
-        cjx, cjy, cjz = cross(wjx, wjy, wjz, nx * aj, ny * aj, nz * aj)
-        dvx = v[i, 0] + cix - v[j, 0] - cjx
-        dvy = v[i, 1] + ciy - v[j, 1] - cjy
-        dvz = v[i, 2] + ciz - v[j, 2] - cjz
-        dvn = dot(dvx, dvy, dvz, nx, ny, nz)
-        dvtx = dvx - dvn * nx
-        dvty = dvy - dvn * ny
-        dvtz = dvz - dvn * nz
+        dvn, dvtx, dvty, dvtz = contact_velocity(v, w, i, j, nx, ny, nz, ai, aj)
         if hertz != 0.0:
             rstar = r[i] * r[j] / (r[i] + r[j])
             estar = young / (2.0 * (1.0 - nu * nu))
@@ -129,11 +109,10 @@ def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torqu
         qx = tx - ct * dvtx
         qy = ty - ct * dvty
         qz = tz - ct * dvtz
-        c1x, c1y, c1z = cross(-nx * ai, -ny * ai, -nz * ai, qx, qy, qz)
+        c1x, c1y, c1z, c2x, c2y, c2z = lever_torques(nx, ny, nz, ai, aj, qx, qy, qz)
         torque_i[c, 0] = c1x
         torque_i[c, 1] = c1y
         torque_i[c, 2] = c1z
-        c2x, c2y, c2z = cross(nx * aj, ny * aj, nz * aj, -qx, -qy, -qz)
         torque_j[c, 0] = c2x
         torque_j[c, 1] = c2y
         torque_j[c, 2] = c2z
