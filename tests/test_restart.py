@@ -64,10 +64,26 @@ def test_sigint_writes_a_checkpoint_that_resumes(tmp_path):
 
 def test_too_large_time_step_stops_with_the_instability_message(tmp_path):
     with pytest.raises(InstabilityError, match="safety_factor"):
-        run("ucs", TINY_UCS + ["solver.safety_factor=1.0", "solver.time_step=2e-5"],
+        run("ucs", TINY_UCS + ["solver.time_step=2e-5", "solver.unstable_retries=0"],
             out_dir=tmp_path / "blow", quiet=True)
     summary = json.loads((tmp_path / "blow" / "summary.json").read_text())
     assert summary["complete"] is False and summary["stopped_by"] == "instability"
+
+
+def test_an_unstable_run_starts_again_with_a_smaller_time_step(tmp_path):
+    # safety 1.0 of the critical estimate is unstable (measured: the monitor stops it within
+    # ~150 steps); one restart at 0.7 completes
+    s = run("ucs", TINY_UCS + ["solver.safety_factor=1.0"], out_dir=tmp_path / "retry", quiet=True)
+    assert s["complete"] and len(s["restarts"]) == 1
+    assert s["restarts"][0]["new"] == "solver.safety_factor=0.7"
+    assert "unstable" in s["restarts"][0]["reason"] or "energy" in s["restarts"][0]["reason"]
+    assert s["time_step"] == pytest.approx(0.7 * s["critical_time_step"])
+    on_disk = json.loads((tmp_path / "retry" / "summary.json").read_text())
+    assert on_disk["restarts"] == s["restarts"]
+    # a fixed time step is scaled the same way, and the retries are bounded
+    with pytest.raises(InstabilityError):
+        run("ucs", TINY_UCS + ["solver.time_step=2e-5", "solver.unstable_retries=2"],
+            out_dir=tmp_path / "bounded", quiet=True)
 
 
 def test_corrupt_checkpoint_is_reported(tmp_path):

@@ -269,6 +269,7 @@ SCHEMA: dict[str, Field] = {
 
     "solver.time_step":          F(float, 0.0, "s", min=0, doc="time step; 0 = automatic"),
     "solver.safety_factor":      F(float, 0.7, min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
+    "solver.unstable_retries":   F(int,   2, min=0, doc="on an instability, start again with the time step × 0.7, at most this many times"),
     "solver.local_damping":      F(float, 0.0, min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
     "solver.threads":            F(int,   0, min=0, doc="numba threads; 0 = all cores"),
     "solver.max_steps":          F(int,   0, min=0, doc="step limit; 0 = unlimited"),

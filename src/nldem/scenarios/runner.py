@@ -7,6 +7,7 @@ means the run finished; every file is written atomically.
 from __future__ import annotations
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -141,10 +142,40 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     interruption or instability). resume: continue the run in ``out_dir`` from its checkpoint
     (``source`` is then ignored: the resolved ``config.toml`` there is used).
     stop_after_steps: stop (as if interrupted) after this many steps — for tests and scripts.
+
+    A fresh run that goes unstable starts again from the beginning with the time step × 0.7, up
+    to ``solver.unstable_retries`` times (the summary lists them under ``restarts``); a resumed
+    run, or one out of retries, raises the InstabilityError.
     """
+    from ..errors import InstabilityError
+
+    over = list(overrides or [])
+    restarts = []
     with _Signals() as signals:  # from here on, SIGINT/SIGTERM only set a flag
-        return _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
-                    stop_after_steps, signals)
+        while True:
+            try:
+                summ = _run(source, over, out_dir, quiet, overwrite or bool(restarts),
+                            checkpoint_every, resume, stop_after_steps, signals)
+            except InstabilityError as exc:
+                if resume:
+                    raise
+                cfg = load_config(source, over)
+                sv = cfg["solver"]
+                if len(restarts) >= sv["unstable_retries"]:
+                    raise
+                if sv["time_step"] > 0:
+                    over.append(f"solver.time_step={0.7 * sv['time_step']!r}")
+                else:
+                    over.append(f"solver.safety_factor={0.7 * sv['safety_factor']!r}")
+                restarts.append({"reason": str(exc), "new": over[-1]})
+                if not quiet:
+                    print(f"nldem: unstable ({exc}); starting again with {over[-1]}",
+                          file=sys.stderr)
+                continue
+            if restarts:
+                summ["restarts"] = restarts
+                write_summary(Path(out_dir) / "summary.json", summ)
+            return summ
 
 
 def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
