@@ -144,15 +144,20 @@ def record(res):
            f"{res['bytes_per_particle']:.0f} / {res['bytes_per_bond']:.0f} | "
            f"{res['jit_cold_total_s']:.1f} / {res['jit_cached_total_s']:.1f} | "
            + ", ".join(f"{r['n']}:{r['threads']}t {r['s_per_step'] * 1e3:.2f}" for r in res["scaling"]) + " |\n")
-    if not path.exists():
-        path.write_text(HEADER)
-    with open(path, "a") as f:
-        f.write(row)
+    text = path.read_text() if path.exists() else HEADER
+    lines = text.splitlines(keepends=True)
+    # insert after the last row of the first table (notes below the table stay below it)
+    start = next(k for k, line in enumerate(lines) if line.startswith("| date |"))
+    end = start
+    while end + 1 < len(lines) and lines[end + 1].startswith("|"):
+        end += 1
+    lines.insert(end + 1, row)
+    path.write_text("".join(lines))
 
 
 HEADER = """# Benchmark results
 
-Rows appended by `python benchmarks/run.py [--quick]`. Columns: 12k-sphere UCS step rate in
+Rows added by `python benchmarks/run.py [--quick]` (to the end of this table). Columns: 12k-sphere UCS step rate in
 M particle-steps/s at 1 / 2 threads, elastic stage (intact) and failure stage (≥ 20% of bonds
 broken); state memory in bytes per particle / per bond; seconds from process start to the first
 step with a cold / filled numba cache (2,000 spheres, includes packing load and set-up); time per
