@@ -111,14 +111,21 @@ class _Curve:
         self.time = 0.0
         self.step_count = 0
 
+        class _P:
+            x = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.2]])
+        self.p = _P()
+
     def kinetic_energy(self):
         return 0.0
 
 
-def _stop_point(curve, after_peak, drop=0.5):
+def _stop_point(curve, after_peak, drop=0.5, transits=0.0):
     from nldem.scenarios.loadtest import LoadTest
 
-    cfg = {"stop": {"max_strain": 100.0, "drop_fraction": drop, "after_peak": after_peak}}
+    # a 0.2 m specimen with c = √(E/ρ) = 0.2 m per unit time: one transit per unit of "strain"
+    cfg = {"stop": {"max_strain": 100.0, "drop_fraction": drop, "after_peak": after_peak,
+                    "min_peak_transits": transits},
+           "material": {"young_modulus": 0.04, "density": 1.0}}
 
     class T(LoadTest):
         name = "t"
@@ -153,3 +160,11 @@ def test_stop_rule_drop_and_after_peak():
     # a hardening curve never stops on after_peak (the peak moves with the load)
     at, _ = _stop_point(lambda e: e, after_peak=0.5)
     assert at is None
+    # a start-up blip (a small peak at 0.05, i.e. 0.05 transits) stops a run by "drop" unless
+    # min_peak_transits = 0.5 holds the post-peak rules back: then the run goes on to the real
+    # peak at 1 and stops after it
+    blip = lambda e: (0.5 if e <= 0.05 else 0.1) if e < 0.3 else plateau(e)
+    at, why = _stop_point(blip, after_peak=0.5, transits=0.0)
+    assert why == "drop" and at == pytest.approx(0.051, abs=2e-3)
+    at, why = _stop_point(blip, after_peak=0.5, transits=0.5)
+    assert why == "after_peak" and at == pytest.approx(1.5, abs=2e-3)

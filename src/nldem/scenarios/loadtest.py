@@ -6,6 +6,10 @@ it); or when the strain has passed its value at the peak by ``stop.after_peak`` 
 load below the peak (a specimen whose broken bonds still carry a residual load — Rankine leaves
 compressed bond chains intact — need not be driven to a 50% drop); or when ``stop.max_strain`` /
 ``stop.max_time`` is reached. ``summary.json``'s ``stopped_by``: "drop", "after_peak", "limit".
+Neither post-peak rule applies to a peak reached within ``stop.min_peak_transits`` P-wave transits
+of the specimen's largest extent (L/√(E/ρ)): the start-up transient has small peaks, and a noisy
+tensor can break a bond in it (seen with ``bonds.symmetrisation = "max_magnitude"``, which then
+stopped a UCS after 60 steps).
 """
 from __future__ import annotations
 
@@ -20,6 +24,11 @@ class LoadTest(Scenario):
     load_column = "stress"
 
     def start(self, sim) -> None:
+        x = sim.p.x
+        extent = float(np.max(x.max(axis=0) - x.min(axis=0)))
+        m = self.cfg["material"]
+        self.min_peak_time = (self.cfg["stop"]["min_peak_transits"] * extent
+                              / math.sqrt(m["young_modulus"] / m["density"]))
         self.peak = 0.0
         self.peak_time = 0.0
         self.peak_step = 0
@@ -49,7 +58,8 @@ class LoadTest(Scenario):
     def should_stop(self, sim, history) -> bool:
         if self._last_strain >= self.cfg["stop"]["max_strain"]:
             return True
-        if sim.broken_bonds == 0 or self.peak <= 0 or sim.time <= self.peak_time:
+        if sim.broken_bonds == 0 or self.peak <= 0 or sim.time <= self.peak_time \
+                or self.peak_time < getattr(self, "min_peak_time", 0.0):
             return False
         return bool(self._last < self.cfg["stop"]["drop_fraction"] * self.peak or self._past_peak())
 
