@@ -3,7 +3,8 @@
     python benchmarks/run.py            # full: 10k/40k/160k step timings, 12k UCS stages
     python benchmarks/run.py --quick    # under ~2 minutes
 
-Measures, each in a fresh subprocess so that the thread count is honoured:
+Measures, each in a fresh subprocess so that the thread count is honoured (rates: the best of 5
+blocks of steps, the median beside it):
 * particle-steps/s and bond-steps/s of the engine step in the elastic stage (intact bonds) and in
   the failure stage (a UCS past its peak, many broken bonds), at 1 and 2 threads;
 * time per step vs N (cylinders of N spheres, elastic stage);
@@ -35,6 +36,7 @@ STEP_SCRIPT = textwrap.dedent("""
     from nldem.io.config import load_config
     from nldem.scenarios.runner import build
     n, steps, stage = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
+    REPS = 5
     cfg = load_config("ucs", [f"specimen.count={n}", "loading.velocity=0.05"])
     scen, sim, ex = build(cfg)
     t_build = time.perf_counter() - t0
@@ -48,13 +50,20 @@ STEP_SCRIPT = textwrap.dedent("""
             sim.run(50)
         sim.walls.velocity[:] /= 20.0
     sim.run(20)
-    t2 = time.perf_counter()
-    sim.run(steps)
-    dt = time.perf_counter() - t2
+    # best of REPS blocks of `steps` steps: this machine's timings are noisy (shared host), the
+    # best block is the least disturbed; the median is reported beside it
+    blocks = []
+    for _ in range(REPS):
+        t2 = time.perf_counter()
+        sim.run(steps)
+        blocks.append(time.perf_counter() - t2)
+    dt = min(blocks)
+    med = sorted(blocks)[len(blocks) // 2]
     p, b = sim.p, sim.b
     mem_p = sum(a.nbytes for a in p.arrays().values()) / p.n
     print(json.dumps({"n": p.n, "bonds": b.nb, "steps": steps, "seconds": dt,
                       "s_per_step": dt / steps, "particle_steps_per_s": p.n * steps / dt,
+                      "particle_steps_per_s_median": p.n * steps / med, "blocks": REPS,
                       "bond_steps_per_s": b.nb * steps / dt, "broken_fraction": sim.broken_bonds / b.nb,
                       "bytes_per_particle": mem_p, "bytes_per_bond": b.nbytes_per_bond(),
                       "build_s": t_build, "first_step_s": t_first,
