@@ -168,3 +168,12 @@ def test_stop_rule_drop_and_after_peak():
     assert why == "drop" and at == pytest.approx(0.051, abs=2e-3)
     at, why = _stop_point(blip, after_peak=0.5, transits=0.5)
     assert why == "after_peak" and at == pytest.approx(1.5, abs=2e-3)
+
+
+def test_vtk_frames_are_spread_over_the_test_not_over_max_time(tmp_path):
+    # frames are spaced over the time to stop.max_strain (not the 1 s of stop.max_time): a run
+    # that ends after failure still has a series to scroll through in ParaView
+    s = run("ucs", ["specimen.count=300", "loading.velocity=0.5", "output.plot=false",
+                    "output.progress=false"], out_dir=tmp_path, quiet=True)
+    frames = sorted(tmp_path.glob("ucs_particles_*.vtu"))
+    assert s["complete"] and len(frames) >= 6

@@ -275,7 +275,7 @@ SCHEMA: dict[str, Field] = {
     "solver.threads":            F(int,   0, min=0, doc="numba threads; 0 = all cores"),
     "solver.max_steps":          F(int,   0, min=0, doc="step limit; 0 = unlimited"),
 
-    "output.vtk_frames":         F(int,   20, min=0, doc="number of VTK frames"),
+    "output.vtk_frames":         F(int,   40, min=0, doc="number of VTK frames over the longest possible run (stop.max_strain / max_time); a run that stops after failure writes fewer"),
     "output.history_every":      F(int,   10, min=1, doc="steps between history rows"),
     "output.plot":               F(bool,  True, doc="write a PNG plot of the curve"),
     "output.progress":           F(bool,  True, doc="show a progress bar"),

@@ -18,6 +18,7 @@ def splitting_stress(force: float, radius: float, length: float) -> float:
 
 
 class BTS(LoadTest):
+    gauge_attr = "width"
     name = "bts"
     columns = ("step", "time", "strain", "stress", "broken_bonds", "kinetic_energy")
 

@@ -22,6 +22,17 @@ from .base import Scenario
 
 class LoadTest(Scenario):
     load_column = "stress"
+    gauge_attr = "length"  # attribute holding the length [m] the strain is measured over
+
+    def max_time(self) -> float:
+        """stop.max_time, or the time at which the strain reaches stop.max_strain at the
+        loading velocity if sooner (it sets the progress bar and the spacing of VTK frames)."""
+        t = self.cfg["stop"]["max_time"]
+        gauge = getattr(self, self.gauge_attr, None)
+        v = self.cfg["loading"]["velocity"]
+        if gauge and v > 0:
+            t = min(t, self.cfg["stop"]["max_strain"] * gauge / v)
+        return t
 
     def start(self, sim) -> None:
         x = sim.p.x

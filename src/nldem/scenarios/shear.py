@@ -12,6 +12,7 @@ from .loadtest import LoadTest
 
 
 class Shear(LoadTest):
+    gauge_attr = "height"
     name = "shear"
     load_column = "force"
     columns = ("step", "time", "strain", "force", "broken_bonds", "kinetic_energy")
