@@ -1,0 +1,54 @@
+"""Per-kernel profile of one engine step (the UCS scenario, elastic stage).
+
+    NUMBA_NUM_THREADS=1 python benchmarks/profile_step.py [N]     # N spheres, default 12,000
+
+Builds the UCS specimen, runs 50 steps, then times the whole step and each kernel of
+``Simulation.compute_forces`` called on its own (best of 6 blocks of 50 calls, in ms).
+"""
+import sys, time, os
+import numpy as np
+from nldem.io.config import load_config
+from nldem.scenarios.runner import build
+from nldem.simulation import Simulation
+from nldem.bonds._kernels import bond_forces
+from nldem.assembly._kernels import gather, finish_stress
+from nldem.integrate._kernels import symplectic_euler
+from nldem.walls._kernels import wall_forces
+n = int(sys.argv[1]) if len(sys.argv) > 1 else 12000
+cfg = load_config("ucs", [f"specimen.count={n}", "loading.velocity=0.05"])
+t0=time.perf_counter()
+scen, sim, ex = build(cfg)
+print("build", time.perf_counter()-t0, "n", sim.p.n, "nb", sim.b.nb, "dt", sim.dt, flush=True)
+sim.run(50)
+N = 300
+T=1e9
+for r in range(6):
+    t=time.perf_counter(); sim.run(N//6); T=min(T,(time.perf_counter()-t)/(N//6))
+print(f"step {T*1e3:.3f} ms  {sim.p.n/T/1e6:.3f} Mp-steps/s")
+p,b,w,dt=sim.p,sim.b,sim.walls,sim.dt
+def tm(name, fn):
+    fn()
+    best=1e9
+    for r in range(6):
+        t=time.perf_counter()
+        for _ in range(N//6): fn()
+        best=min(best,(time.perf_counter()-t)/(N//6)*1e3)
+    print(f"  {name:10s} {best:.3f} ms")
+tm("walls.move", lambda: None)
+tm("contacts", lambda: sim.contacts.update(p) if sim.contacts is not None else None)
+tm("failure", lambda: sim._check_failure())
+tm("bond", lambda: bond_forces(p.x, p.v, p.w, p.r, sim.cbond, p.sigma, b.i, b.j, b.d0, b.area,
+                    b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
+                    b.force, sim.fdamp, sim.cdamp, b.torque_i, b.torque_j, sim.branch,
+                    sim.dist, sim.law, dt))
+tm("gather", lambda: gather(sim.bptr, sim.bent, b.i, b.force, sim.fdamp, sim.cdamp, b.torque_i,
+               b.torque_j, b.normal, sim.branch, sim.dist, p.f, p.t, sim.sraw, sim.dmat,
+               sim.rmat, True))
+tm("cforces", lambda: sim.contacts.forces(p, sim.law, dt, sim.sraw, sim.dmat, sim.rmat) if sim.contacts is not None else None)
+tm("walls", lambda: wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction, w.radii,
+                        w.history, w.contact_force, p.f, p.t, sim.sraw, sim.dmat, sim.rmat,
+                        sim.law, dt))
+tm("reactions", lambda: w.reactions())
+tm("stress", lambda: finish_stress(sim.sraw, p.volume, p.stress_source, p.sigma, sim.max_magnitude))
+tm("integrate", lambda: symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, sim.dmat, sim.rmat,
+                         0.0, sim.local_damping, sim.gravity))
