@@ -42,16 +42,15 @@ class Monitor:
             k = int(np.flatnonzero(bad)[0])
             raise InstabilityError(f"particle {k} has a non-finite position or velocity at step "
                                    f"{sim.step_count}: {self._advice(sim)}")
-        out = ((p.x < self.lo) | (p.x > self.hi)).any(axis=1)
-        if out.any():
+        out = ((p.x < self.lo) | (p.x > self.hi)).any(axis=1) & ~self.ejected
+        if out.any():  # new ones only: the ejected stay out, and need no bond count every row
             b = sim.b
             ok = b.intact == 1
             bonded = (np.bincount(b.i[ok], minlength=p.n) + np.bincount(b.j[ok], minlength=p.n)) > 0
-            loose = out & ~bonded
-            self.ejected |= loose
-            p.v[self.ejected] = 0.0
-            p.w[self.ejected] = 0.0
+            self.ejected |= out & ~bonded
             out &= bonded
+        p.v[self.ejected] = 0.0
+        p.w[self.ejected] = 0.0
         if out.any():
             k = int(np.flatnonzero(out)[0])
             raise InstabilityError(f"particle {k} left the domain at step {sim.step_count} "
