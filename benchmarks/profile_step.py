@@ -61,29 +61,21 @@ def tm(name, fn):
 tm("walls.move", lambda: None)
 tm("contacts", lambda: sim.contacts.update(p) if sim.contacts is not None else None)
 from nldem.failure._kernels import break_bonds, particle_yield
+import copy
 sf = sim.surface
-fp, sp = np.zeros(p.n), np.zeros(p.n)
-it = b.intact.copy()  # breaks here do not touch the simulation
-bs = sim.brk_step.copy()
+bcopy = copy.deepcopy(b)  # breaks here do not touch the simulation
+P, B, W = p.kernel(), b.kernel(), w.kernel()
+Bc = bcopy.kernel()
 def compiled_check():
     if sf.convex:
-        particle_yield(p.sigma, sf.params, sf.fn, sf.bound, fp, sp)
-    break_bonds(b.i, b.j, it, p.sigma, sf.params, sf.fn, sf.bound, sf.convex, fp, sp, p.x,
-                b.force, b.normal, 0, bs, sim.brk_mid, sim.brk_fn, sim.brk_ps)
+        particle_yield(P, sf.params, sf.fn, sf.bound)
+    break_bonds(P, Bc, sf.params, sf.fn, sf.bound, sf.convex, 0)
 tm("failure (compiled)", compiled_check)
 tm("failure (python)", lambda: sim._check_failure())
-tm("bond", lambda: bond_forces(p.x, p.v, p.w, p.r, sim.cbond, p.sigma, b.i, b.j, b.d0, b.area,
-                    b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
-                    b.force, sim.fdamp, sim.cdamp, b.torque_i, b.torque_j, sim.branch,
-                    sim.dist, sim.law, dt))
-tm("gather", lambda: gather(sim.bptr, sim.bent, b.i, b.force, sim.fdamp, sim.cdamp, b.torque_i,
-               b.torque_j, b.normal, sim.branch, sim.dist, p.f, p.t, sim.sraw, sim.dmat,
-               sim.rmat, True))
-tm("cforces", lambda: sim.contacts.forces(p, sim.law, dt, sim.sraw, sim.dmat, sim.rmat) if sim.contacts is not None else None)
-tm("walls", lambda: wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction, w.radii,
-                        w.history, w.contact_force, p.f, p.t, sim.sraw, sim.dmat, sim.rmat,
-                        sim.law, dt))
+tm("bond", lambda: bond_forces(P, B, sim.law, dt))
+tm("gather", lambda: gather(P, B, True))
+tm("cforces", lambda: sim.contacts.forces(P, sim.law, dt) if sim.contacts is not None else None)
+tm("walls", lambda: wall_forces(P, W, sim.law, dt))
 tm("reactions", lambda: w.reactions())
-tm("stress", lambda: finish_stress(sim.sraw, p.volume, p.stress_source, p.sigma, sim.max_magnitude))
-tm("integrate", lambda: symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, sim.dmat, sim.rmat,
-                         0.0, sim.local_damping, sim.gravity))
+tm("stress", lambda: finish_stress(P, sim.max_magnitude))
+tm("integrate", lambda: symplectic_euler(P, 0.0, sim.local_damping, sim.gravity))

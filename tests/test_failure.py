@@ -430,16 +430,18 @@ def test_break_bonds_matches_the_reference_and_records(name, seed):
     x = rng.normal(size=(n, 3))
     force = rng.normal(size=(nb, 3))
     normal = rng.normal(size=(nb, 3))
+    from nldem.state import BondState, ParticleState
+
     for convex in (False, True):
-        fp, sp = np.zeros(n), np.zeros(n)
-        particle_yield(sig, s.params, s.fn, s.bound, fp, sp)
+        P = ParticleState(x=x, r=np.ones(n), sigma=sig)
+        particle_yield(P.kernel(), s.params, s.fn, s.bound)
+        fp = P.fp
         fex = np.array([s.of_tensor(t) for t in sig])
         assert np.all(fp >= fex - 1e-9 * scale)  # an upper bound of f per particle
-        it = intact.copy()
-        step = np.full(nb, -1, dtype=np.int64)
-        mid, fn, ps = np.zeros((nb, 3)), np.zeros(nb), np.zeros((nb, 3))
-        count = break_bonds(bi, bj, it, sig, s.params, s.fn, s.bound, convex, fp, sp, x, force,
-                            normal, 7, step, mid, fn, ps)
+        B = BondState(i=bi, j=bj, d0=np.ones(nb), area=np.ones(nb), intact=intact.copy(),
+                      force=force, normal=normal)
+        count = break_bonds(P.kernel(), B.kernel(), s.params, s.fn, s.bound, convex, 7)
+        it, step, mid, fn, ps = B.intact, B.brk_step, B.brk_mid, B.brk_fn, B.brk_ps
         got = np.flatnonzero(step == 7)
         assert count == len(got) > 0
         assert {b for b in set(got.tolist()) ^ set(ref.tolist()) if not near[b]} == set()

@@ -5,6 +5,7 @@ import pytest
 from nldem.bonds._kernels import bond_forces, damping_coefficients
 from nldem.bonds.reference import bond_forces_reference
 from nldem.material import GAMMA, LawOptions, Material
+from nldem.state import BondState, ContactArrays, ParticleState
 
 
 @pytest.mark.parametrize("seed,spin_scale,broken_poisson", [(0, 10.0, False), (1, 10.0, True),
@@ -41,13 +42,13 @@ def test_bond_kernel_matches_the_numpy_reference(seed, spin_scale, broken_poisso
     dt = 1e-7
     ref = bond_forces_reference(x, v, w, r, m, sigma, bi, bj, d0, area, kn, kt, kb, ktw, intact,
                                 normal.copy(), ft.copy(), moment.copy(), law, dt)
-    out = {k: np.zeros((nb, 3)) for k in ("force", "fdamp", "torque_i", "torque_j", "fx")}
-    nrm, ftk, mom = normal.copy(), ft.copy(), moment.copy()
-    cbond = damping_coefficients(m, bi, bj, kn, kt, law[GAMMA])
-    bond_forces(x, v, w, r, cbond, sigma, bi.astype(np.int64), bj.astype(np.int64), d0, area, kn, kt,
-                kb, ktw, intact, nrm, ftk, out["fx"], mom, out["force"], out["fdamp"],
-                np.zeros((nb, 2)), out["torque_i"], out["torque_j"], np.zeros(nb), np.zeros(nb),
-                law, dt)
+    P = ParticleState(x=x, r=r, v=v, w=w, m=m, sigma=sigma)
+    B = BondState(i=bi, j=bj, d0=d0, area=area, kn=kn, kt=kt, kb=kb, ktw=ktw, intact=intact,
+                  normal=normal.copy(), ft=ft.copy(), moment=moment.copy(),
+                  cbond=damping_coefficients(m, bi, bj, kn, kt, law[GAMMA]))
+    bond_forces(P.kernel(), B.kernel(), law, dt)
+    out = {k: getattr(B, k) for k in ("force", "fdamp", "torque_i", "torque_j", "fx")}
+    nrm, ftk, mom = B.normal, B.ft, B.moment
     for key, got in [("force", out["force"]), ("fdamp", out["fdamp"]), ("torque_i", out["torque_i"]),
                      ("torque_j", out["torque_j"]), ("fx", out["fx"]), ("ft", ftk), ("moment", mom),
                      ("normal", nrm)]:
@@ -84,11 +85,13 @@ def test_contact_kernel_matches_the_numpy_reference(seed, hertz):
     law = LawOptions(restitution=0.3, friction=0.3, hertz=hertz).table(Material(40e9, 0.2))
     dt = 1e-7
     ref = contact_forces_reference(x, v, w, r, m, ci, cj, ft.copy(), normal.copy(), law, dt)
-    out = {k: np.zeros((nc, 3)) for k in ("force", "fdamp", "torque_i", "torque_j")}
-    ftk, nrm = ft.copy(), normal.copy()
-    contact_forces(x, v, w, r, m, ci.astype(np.int64), cj.astype(np.int64), ftk, nrm, out["force"],
-                   out["fdamp"], np.zeros((nc, 2)), out["torque_i"], out["torque_j"], np.zeros(nc),
-                   np.zeros(nc), law, dt)
+    P = ParticleState(x=x, r=r, v=v, w=w, m=m)
+    C = ContactArrays(n, ci, cj)
+    C.ft[:] = ft
+    C.normal[:] = normal
+    contact_forces(P.kernel(), C.kernel(), law, dt)
+    out = {k: getattr(C, k) for k in ("force", "fdamp", "torque_i", "torque_j")}
+    ftk, nrm = C.ft, C.normal
     assert 0.2 < np.mean(np.any(ref["force"] != 0, axis=1)) < 0.8  # in contact and apart
     fn = np.sum(ref["force"] * ref["normal"], axis=1)
     tmag = np.linalg.norm(ref["ft"], axis=1)

@@ -162,12 +162,14 @@ def test_volume_consistent_masses_on_a_random_packing():
 
 def test_max_magnitude_symmetrisation_keeps_the_larger_off_diagonal_entry():
     from nldem.assembly._kernels import finish_stress
+    from nldem.state import ParticleState
 
     sraw = np.array([[[1.0, 2.0, -5.0], [-3.0, 4.0, 0.5], [1.0, 0.25, 6.0]]])
-    vol, src, sig = np.array([2.0]), np.array([0], dtype=np.int64), np.zeros((1, 3, 3))
-    finish_stress(sraw, vol, src, sig, True)
+    P = ParticleState(x=np.zeros((1, 3)), r=np.ones(1), volume=np.array([2.0]), sraw=sraw)
+    sig = P.sigma
+    finish_stress(P.kernel(), True)
     np.testing.assert_allclose(sig[0], np.array([[1, -3, -5], [-3, 4, 0.5], [-5, 0.5, 6]]) / 2.0)
-    finish_stress(sraw, vol, src, sig, False)
+    finish_stress(P.kernel(), False)
     np.testing.assert_allclose(sig[0], 0.5 * (sraw[0] + sraw[0].T) / 2.0)
 
 

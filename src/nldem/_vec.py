@@ -55,3 +55,17 @@ def rotate_about_cs(vx, vy, vz, nx, ny, nz, c, s):
     cx, cy, cz = cross(nx, ny, nz, vx, vy, vz)
     nv = dot(nx, ny, nz, vx, vy, vz) * (1.0 - c)
     return vx * c + cx * s + nx * nv, vy * c + cy * s + ny * nv, vz * c + cz * s + nz * nv
+
+
+@njit(cache=True, inline="always")
+def row3(a, i):
+    """Row i of an [n, 3] array as a 3-tuple (the kernels' read of a particle's vector)."""
+    return a[i, 0], a[i, 1], a[i, 2]
+
+
+@njit(cache=True, inline="always")
+def store3(a, i, v):
+    """Write the 3-tuple v into row i of an [n, 3] array."""
+    a[i, 0] = v[0]
+    a[i, 1] = v[1]
+    a[i, 2] = v[2]

@@ -102,7 +102,7 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
     sim.step_count = int(meta["step"])
     sim.time = float(meta["time"])
     sim.work = float(meta["work"])
-    sim._last_reactions = arrays["s_reactions"].copy()
+    sim.reactions = arrays["s_reactions"]
     ev = sim.events
     ev.step = arrays["e_step"].tolist()
     ev.time = arrays["e_time"].tolist()

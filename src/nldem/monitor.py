@@ -75,7 +75,7 @@ class Monitor:
                                        f"{self._advice(sim)}")
         b = sim.b
         if b.nb:
-            stretch = sim.dist / b.d0
+            stretch = b.dist / b.d0
             k = int(np.argmin(stretch))
             if stretch[k] < self.min_stretch:
                 raise InstabilityError(f"bond {k} ({int(b.i[k])}-{int(b.j[k])}) is compressed to "

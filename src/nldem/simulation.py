@@ -28,9 +28,9 @@ import numpy as np
 
 from .assembly._kernels import finish_stress, gather
 from .bonds._kernels import bond_forces, damping_coefficients
-from .bonds.build import incidence
 from .integrate._kernels import kinetic_energy, symplectic_euler
-from .state import BondState, ParticleState
+from .integrate.timestep import critical_time_step
+from .state import BondState, LoopSettings, ParticleState
 from .walls._kernels import wall_forces
 from .walls.plane import WallSet
 
@@ -86,7 +86,11 @@ class Simulation:
     particles, bonds: the state; walls: a :class:`WallSet`; law: the float table of
     :meth:`nldem.material.LawOptions.table`; dt: time step [s]; surface: a yield surface from
     :func:`nldem.failure.get_surface` or None (no failure); local_damping: Cundall α;
-    max_magnitude: symmetrise the tensor by the larger off-diagonal entry instead of the mean.
+    max_magnitude: symmetrise the tensor by the larger off-diagonal entry instead of the mean;
+    contacts: a :class:`nldem.contacts.verlet.ContactSet` for unbonded pairs, or None.
+
+    Every array the kernels use lives in the state objects (:mod:`nldem.state`); the kernels
+    take their named-tuple views (``self.p.kernel()`` …), built afresh at each call.
     """
 
     def __init__(self, particles: ParticleState, bonds: BondState, walls: WallSet,
@@ -101,33 +105,19 @@ class Simulation:
         self.local_damping = float(local_damping)
         self.max_magnitude = bool(max_magnitude)
         self.contacts = contacts
-        self._flag = None  # work array of the break check
+        self._flag = None  # work array of the Python break check
         self.gravity = np.zeros(3)  # body acceleration [m/s²] (none in the laboratory tests)
         self.step_count = 0
         self.time = 0.0
-        self.events = BreakEvents()
-        self.bptr, self.bent = incidence(particles.n, bonds.i, bonds.j)
-        self.refresh_constants()
-        nb = bonds.nb
-        self.fdamp = np.zeros((nb, 3))
-        self.cdamp = np.zeros((nb, 2))
-        self.dmat = np.zeros((particles.n, 6))  # damping matrices (see integrate._kernels)
-        self.rmat = np.zeros((particles.n, 6))
-        self.branch = 0.5 * (bonds.d0 + particles.r[bonds.i] - particles.r[bonds.j])
-        self.dist = bonds.d0.copy()
-        self.sraw = np.zeros((particles.n, 3, 3))
         self.work = 0.0  # work done by the walls on the specimen [J]
-        self._last_reactions = np.zeros((len(walls), 3))
-        # per-bond break records of the compiled loop (see nldem._advance)
-        self.brk_step = np.full(nb, -1, dtype=np.int64)
-        self.brk_mid = np.zeros((nb, 3))
-        self.brk_fn = np.zeros(nb)
-        self.brk_ps = np.zeros((nb, 3))
-        self._nbroken = np.zeros(1, dtype=np.int64)
-        self._fp = np.zeros(particles.n)  # per-particle f and tensor scale (convex surfaces)
-        self._sp = np.zeros(particles.n)
+        self.events = BreakEvents()
+        bonds.set_incidence(particles.n)
+        bonds.branch[:] = 0.5 * (bonds.d0 + particles.r[bonds.i] - particles.r[bonds.j])
+        bonds.dist[:] = bonds.d0
+        self.refresh_constants()
         self._no_contacts = None
         self._none_surface = None
+        self._critical_time_step = None
 
     def refresh_constants(self) -> None:
         """Recompute what is constant between steps from the state: the bonds' viscous
@@ -135,7 +125,18 @@ class Simulation:
         from .material import GAMMA
 
         b = self.b
-        self.cbond = damping_coefficients(self.p.m, b.i, b.j, b.kn, b.kt, self.law[GAMMA])
+        b.cbond[:] = damping_coefficients(self.p.m, b.i, b.j, b.kn, b.kt, self.law[GAMMA])
+        self._critical_time_step = None
+
+    @property
+    def critical_time_step(self) -> float:
+        """min over bonds of √(m*/k_n) [s] (:func:`nldem.integrate.timestep.critical_time_step`)
+        of this simulation's state; NaN without bonds."""
+        if self._critical_time_step is None:
+            b = self.b
+            self._critical_time_step = (critical_time_step(self.p.m, b.i, b.j, b.kn) if b.nb
+                                        else float("nan"))
+        return self._critical_time_step
 
     # ------------------------------------------------------------------ one step
     def step(self) -> None:
@@ -147,36 +148,28 @@ class Simulation:
         :meth:`step`)."""
         self.walls.move(self.dt)                                       # 1
         self.compute_forces()                                          # 2-8
-        p = self.p
-        symplectic_euler(p.x, p.v, p.w, p.f, p.t, p.m, p.inertia, self.dmat, self.rmat,  # 9
-                         self.dt, self.local_damping, self.gravity)
+        symplectic_euler(self.p.kernel(), self.dt, self.local_damping, self.gravity)  # 9
         self.step_count += 1
         self.time += self.dt
 
     def compute_forces(self) -> None:
         """Steps 2–8: failure check, bond/contact/wall forces, gather, stress tensor."""
-        p, b, w, dt = self.p, self.b, self.walls, self.dt
+        w, dt = self.walls, self.dt
         if self.contacts is not None:                                  # 2
-            self.contacts.update(p)
+            self.contacts.update(self.p)
         if self.surface is not None:                                   # 3
             self._check_failure()
-        bond_forces(p.x, p.v, p.w, p.r, self.cbond, p.sigma, b.i, b.j, b.d0, b.area,   # 4
-                    b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft, b.fx, b.moment,
-                    b.force, self.fdamp, self.cdamp, b.torque_i, b.torque_j, self.branch,
-                    self.dist, self.law, dt)
-        gather(self.bptr, self.bent, b.i, b.force, self.fdamp, self.cdamp, b.torque_i,  # 6
-               b.torque_j, b.normal, self.branch, self.dist, p.f, p.t, self.sraw, self.dmat,
-               self.rmat, True)
+        P, B = self.p.kernel(), self.b.kernel()
+        bond_forces(P, B, self.law, dt)                                # 4
+        gather(P, B, True)                                             # 6
         if self.contacts is not None:                                  # 5 + 6
-            self.contacts.forces(p, self.law, dt, self.sraw, self.dmat, self.rmat)
+            self.contacts.forces(P, self.law, dt)
         if len(w):                                                     # 7
-            wall_forces(p.x, p.v, p.w, p.r, p.m, w.point, w.normal, w.velocity, w.friction, w.radii,
-                        w.history, w.contact_force, p.f, p.t, self.sraw, self.dmat, self.rmat,
-                        self.law, dt)
+            wall_forces(P, w.kernel(), self.law, dt)
             reac = w.reactions()
             self.work -= float(np.sum(reac * w.velocity)) * dt
-            self._last_reactions = reac
-        finish_stress(self.sraw, p.volume, p.stress_source, p.sigma, self.max_magnitude)  # 8
+            w.reaction[:] = reac
+        finish_stress(P, self.max_magnitude)                           # 8
 
     def _check_failure(self) -> None:
         from .failure import bond_principal_stresses, check_bonds
@@ -207,75 +200,76 @@ class Simulation:
                 if observer(self):
                     break
 
-    def advance(self, nsteps: int) -> None:
-        """Advance ``nsteps`` steps in the compiled loop (:func:`nldem._advance.advance`),
-        rebuilding the contact list between calls when it asks for it, and log the breaks."""
-        from ._advance import REBUILD, advance
-
-        p, b, w = self.p, self.b, self.walls
-        left = int(nsteps)
+    def _surface(self):
+        """The yield surface the compiled loop takes ('none' when there is none) and whether
+        it is checked at all."""
         surf = self.surface
-        check = 0 if surf is None or surf.never_breaks else 1
+        check = not (surf is None or surf.never_breaks)
         if surf is None:
             if self._none_surface is None:
                 from .failure import get_surface
                 self._none_surface = get_surface("none")
             surf = self._none_surface
-        cs = self.contacts
-        if cs is None:
-            if self._no_contacts is None:
-                from .contacts.verlet import ContactSet
-                self._no_contacts = ContactSet(p.n, b.i[:0], b.j[:0], skin=0.0)
-                self._no_contacts.xref = np.zeros((0, 3))
-            cs = self._no_contacts
-        reac = np.zeros((len(w), 3))
+        return surf, check
+
+    def _contact_set(self):
+        """The unbonded-contact list, or an empty one when contacts are off."""
+        if self.contacts is not None:
+            return self.contacts
+        if self._no_contacts is None:
+            from .contacts.verlet import ContactSet
+            self._no_contacts = ContactSet(self.p.n, self.b.i[:0], self.b.j[:0], skin=0.0)
+            self._no_contacts.xref = np.zeros((0, 3))
+        return self._no_contacts
+
+    def advance(self, nsteps: int) -> None:
+        """Advance ``nsteps`` steps in the compiled loop (:func:`nldem._advance.advance`),
+        rebuilding the contact list between calls when it asks for it, and log the breaks."""
+        from ._advance import REBUILD, advance
+
+        left = int(nsteps)
+        surf, check = self._surface()
+        cs = self._contact_set()
+        P, B, W = self.p.kernel(), self.b.kernel(), self.walls.kernel()
         clock = np.array([self.time, self.work])
         while left > 0:
             if self.contacts is not None:
-                cs.update(p)
-            times = np.empty(left)
+                cs.update(self.p)
             s0 = self.step_count
-            done, status = advance(
-                left, s0, clock, times,
-                p.x, p.v, p.w, p.r, p.m, p.inertia, p.f, p.t, p.sigma, p.volume,
-                p.stress_source,
-                b.i, b.j, b.d0, b.area, b.kn, b.kt, b.kb, b.ktw, b.intact, b.normal, b.ft,
-                b.fx, b.moment, b.force,
-                self.cbond, self.fdamp, self.cdamp, b.torque_i, b.torque_j, self.branch,
-                self.dist, self.bptr, self.bent, self.sraw, self.dmat, self.rmat,
-                check, surf.params, surf.fn, surf.bound, surf.convex, self._fp, self._sp,
-                self._nbroken, self.brk_step,
-                self.brk_mid, self.brk_fn, self.brk_ps,
-                0 if self.contacts is None else 1, cs.xref, (0.5 * cs.skin) ** 2, cs.i, cs.j,
-                cs.ft, cs.normal, cs.force, cs.fdamp, cs.cdamp, cs.torque_i, cs.torque_j,
-                cs.branch, cs.dist, cs.ptr, cs.ent,
-                w.point, w.normal, w.velocity, w.friction, w.radii, w.history,
-                w.contact_force, w.displacement, reac,
-                self.law, self.dt, self.local_damping, self.gravity, self.max_magnitude)
+            S = LoopSettings(dt=self.dt, alpha=self.local_damping, gravity=self.gravity,
+                             max_magnitude=self.max_magnitude, check=check,
+                             convex=bool(surf.convex), has_contacts=self.contacts is not None,
+                             half_skin_sq=(0.5 * cs.skin) ** 2, step0=s0, clock=clock,
+                             times=np.empty(left), xref=cs.xref)
+            done, status = advance(left, P, B, cs.kernel(), W, self.law, S, surf.params,
+                                   surf.fn, surf.bound)
             self.step_count += done
             self.time, self.work = float(clock[0]), float(clock[1])
-            if done and len(w):
-                self._last_reactions = reac.copy()
-            if self._nbroken[0]:
-                self._log_breaks(s0, times[:done], surf.name)
+            if self.b.nbroken[0]:
+                self._log_breaks(s0, S.times[:done], surf.name)
             left -= done
             if status != REBUILD:
                 break
 
     def _log_breaks(self, s0: int, times: np.ndarray, name: str) -> None:
         """Move the break records of steps ≥ s0 into the event log (ordered by step, bond)."""
-        new = np.flatnonzero(self.brk_step >= s0)  # in bond order
-        new = new[np.argsort(self.brk_step[new], kind="stable")]
-        st = self.brk_step[new]
-        self.events.extend(st, times[st - s0], new, self.brk_mid[new], name, self.brk_fn[new],
-                           self.brk_ps[new])
-        self._nbroken[0] = 0
+        b = self.b
+        new = np.flatnonzero(b.brk_step >= s0)  # in bond order
+        new = new[np.argsort(b.brk_step[new], kind="stable")]
+        st = b.brk_step[new]
+        self.events.extend(st, times[st - s0], new, b.brk_mid[new], name, b.brk_fn[new],
+                           b.brk_ps[new])
+        b.nbroken[0] = 0
 
     # ------------------------------------------------------------------ measures
     @property
     def reactions(self) -> np.ndarray:
-        """Force of the specimen on each wall at the last step [N], ``[nw, 3]``."""
-        return self._last_reactions
+        """Force of the specimen on each wall at the last step [N], ``[nw, 3]`` (a copy)."""
+        return self.walls.reaction.copy()
+
+    @reactions.setter
+    def reactions(self, value) -> None:
+        self.walls.reaction[:] = value
 
     def kinetic_energy(self) -> float:
         return float(kinetic_energy(self.p.v, self.p.w, self.p.m, self.p.inertia))

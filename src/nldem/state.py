@@ -1,8 +1,34 @@
-"""Struct-of-arrays simulation state.
+"""Struct-of-arrays simulation state, and the typed structures the kernels take.
 
-Every array is float64 (``[n, 3]``, ``[n, 3, 3]`` or ``[n]``) or int64 for indices, contiguous,
-and owned by a plain dataclass so that the whole state can be checkpointed with ``numpy.savez``
-(see :func:`ParticleState.arrays`).
+Every array is float64 (``[n, 3]``, ``[n, 3, 3]``, ``[n]`` …) or int64 for indices and flags,
+C-contiguous. Each state class lists its arrays once, in a table of :class:`Field` s; from that
+table come, with nothing written twice:
+
+* the constructor (given arrays are converted and shape-checked, the rest allocated with their
+  defaults), :meth:`ArrayState.arrays` (what a checkpoint saves and restores);
+* the kernel view :meth:`ArrayState.kernel` — a named tuple of the same arrays (no copies),
+  whose numba type :attr:`ArrayState.KERNEL_TYPE` is what the compiled time loop's signature
+  is built from (:mod:`nldem._advance`). A kernel reads ``P.x``, ``B.kn``, ``C.ft``, ``W.point``.
+
+Structures: :class:`ParticleState` (P), :class:`BondState` (B), :class:`ContactArrays` (C, the
+unbonded-contact list of :class:`nldem.contacts.verlet.ContactSet`), :class:`WallArrays` (W, of
+:class:`nldem.walls.plane.WallSet`), :class:`LoopSettings` (the scalars of the loop); the law
+table is a float64 array (:mod:`nldem.material`).
+
+How to add a per-bond array (say, a damage variable)
+----------------------------------------------------
+1. Add a ``Field`` to ``BondState.FIELDS`` (name, dtype, trailing shape, doc with its unit,
+   ``default`` if zeros will not do, ``checkpoint=False`` if it is rebuilt every step).
+2. Use it in the kernel that needs it: ``B.damage[b]``.
+That is all: the constructor allocates it, the compiled loop's signature picks it up, and the
+checkpoint saves and restores it (``checkpoint=True``, the default). Per-particle, per-contact
+and per-wall arrays work the same way in their tables.
+
+One rule for kernels (numba 0.68, measured): inside a ``prange`` loop, write only into arrays
+held in plain local variables, each assigned on its own line before the loop
+(``intact = B.intact``). Writes through a named tuple's field (``B.intact[b] = 0``), through a
+tuple of arrays, or into arrays taken by tuple unpacking (``a, b = B.x, B.y``) are silently lost
+in parallel kernels. Reads through ``B.kn[b]`` are fine.
 
 Conventions
 -----------
@@ -12,135 +38,281 @@ Conventions
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from collections import namedtuple
+from dataclasses import dataclass
+from typing import Callable, ClassVar
 
 import numpy as np
+from numba import types
+from numba.np.numpy_support import from_dtype
 
 IDX = np.int64
 
 
-def _zeros3(n: int) -> np.ndarray:
-    return np.zeros((n, 3), dtype=np.float64)
+@dataclass(frozen=True)
+class Field:
+    """One array of a state table: ``name``, ``dtype``, trailing shape ``tail`` (the array is
+    ``[n, *tail]``), a one-line ``doc`` with the unit, ``default(state, n)`` (zeros when None),
+    ``checkpoint`` (saved and restored by :mod:`nldem.checkpoint`) and ``required`` (must be
+    given to the constructor; the first required field sets n)."""
+
+    name: str
+    dtype: type
+    tail: tuple = ()
+    doc: str = ""
+    default: Callable | None = None
+    checkpoint: bool = True
+    required: bool = False
+
+    @property
+    def numba_type(self):
+        return types.Array(from_dtype(np.dtype(self.dtype)), 1 + len(self.tail), "C")
 
 
-@dataclass
-class ParticleState:
-    """Per-particle state (SI units).
+def _kernel_types(cls_name: str, fields: tuple, extra: tuple):
+    """The named-tuple class of a state's kernel view and its numba type."""
+    tup = namedtuple(cls_name, [f.name for f in fields] + [e[0] for e in extra], module=__name__)
+    return tup, types.NamedTuple([f.numba_type for f in fields] + [e[1] for e in extra], tup)
 
-    x, v, w: position [m], velocity [m/s], angular velocity [rad/s], each ``[n, 3]``.
-    f, t: force [N] and torque [N m] of the current step, ``[n, 3]``.
-    r: radius [m]; m: mass [kg]; inertia: scalar moment of inertia [kg m^2]; volume:
-    representative volume V_i [m^3] (DESIGN §1.2); all ``[n]``.
-    sigma: averaged particle stress tensor of the last step [Pa], ``[n, 3, 3]`` (seed Eq. 1).
-    skin: 1 for surface ("skin") particles, else 0, ``[n]`` int64.
-    stress_source: index of the particle whose tensor this particle uses (itself for interior
-    particles, an interior neighbour for skin particles), ``[n]`` int64.
-    x0: reference (initial) positions [m], for displacement output and strain measures.
-    """
 
-    x: np.ndarray
-    r: np.ndarray
-    v: np.ndarray = None
-    w: np.ndarray = None
-    f: np.ndarray = None
-    t: np.ndarray = None
-    m: np.ndarray = None
-    inertia: np.ndarray = None
-    volume: np.ndarray = None
-    sigma: np.ndarray = None
-    skin: np.ndarray = None
-    stress_source: np.ndarray = None
-    x0: np.ndarray = None
+class ArrayState:
+    """Base of the state classes: a table ``FIELDS`` of :class:`Field` s becomes attributes, a
+    constructor, :meth:`arrays` and :meth:`kernel` (see the module docstring)."""
 
-    def __post_init__(self) -> None:
-        self.x = np.ascontiguousarray(self.x, dtype=np.float64)
-        self.r = np.ascontiguousarray(self.r, dtype=np.float64)
-        n = self.n
-        if self.x.shape != (n, 3):
-            raise ValueError(f"x must have shape (n, 3), got {self.x.shape}")
-        for name in ("v", "w", "f", "t"):
-            if getattr(self, name) is None:
-                setattr(self, name, _zeros3(n))
-        if self.x0 is None:
-            self.x0 = self.x.copy()
-        if self.volume is None:
-            self.volume = 4.0 / 3.0 * np.pi * self.r**3
-        if self.m is None:
-            self.m = np.ones(n)
-        if self.inertia is None:
-            self.inertia = 0.4 * self.m * self.r**2
-        if self.sigma is None:
-            self.sigma = np.zeros((n, 3, 3))
-        if self.skin is None:
-            self.skin = np.zeros(n, dtype=IDX)
-        if self.stress_source is None:
-            self.stress_source = np.arange(n, dtype=IDX)
+    FIELDS: ClassVar[tuple[Field, ...]] = ()
+    #: attributes outside FIELDS that the kernel view carries after them: (name, numba type)
+    EXTRA_KERNEL: ClassVar[tuple] = ()
+    Kernel: ClassVar[type]
+    KERNEL_TYPE: ClassVar[types.Type]
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        if "FIELDS" in cls.__dict__ or "EXTRA_KERNEL" in cls.__dict__:
+            tup, nbt = _kernel_types(cls.__name__ + "Kernel", cls.FIELDS, cls.EXTRA_KERNEL)
+            globals()[tup.__name__] = tup  # importable by name: numba's disk cache pickles it
+            cls.Kernel, cls.KERNEL_TYPE = tup, nbt
+
+    def __init__(self, n: int | None = None, **arrays):
+        names = {f.name for f in self.FIELDS}
+        unknown = sorted(set(arrays) - names)
+        if unknown:
+            raise TypeError(f"{type(self).__name__}: unknown array(s) {unknown}; "
+                            f"known: {sorted(names)}")
+        for f in self.FIELDS:
+            if f.required and arrays.get(f.name) is None:
+                raise TypeError(f"{type(self).__name__}: array {f.name!r} is required")
+            a = arrays.get(f.name)
+            if a is not None:
+                a = np.ascontiguousarray(a, dtype=f.dtype)
+                if n is None:
+                    n = a.shape[0] if a.ndim else 0
+            setattr(self, f.name, a)
+        if n is None:
+            raise TypeError(f"{type(self).__name__}: give n or one of the arrays")
+        self._n = int(n)
+        for f in self.FIELDS:
+            a = getattr(self, f.name)
+            if a is None:
+                a = (np.zeros((n, *f.tail), dtype=f.dtype) if f.default is None
+                     else np.ascontiguousarray(f.default(self, n), dtype=f.dtype))
+                setattr(self, f.name, a)
+            if a.shape != (n, *f.tail):
+                raise ValueError(f"{type(self).__name__}.{f.name} must have shape "
+                                 f"{(n, *f.tail)}, got {a.shape}")
+
+    def __len__(self) -> int:
+        return self._n
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The checkpointed arrays by field name."""
+        return {f.name: getattr(self, f.name) for f in self.FIELDS if f.checkpoint}
+
+    def all_arrays(self) -> dict[str, np.ndarray]:
+        return {f.name: getattr(self, f.name) for f in self.FIELDS}
+
+    def kernel(self):
+        """The named tuple of every array (views, no copies) that the kernels take."""
+        return self.Kernel(*(getattr(self, f.name) for f in self.FIELDS),
+                           *(getattr(self, e[0]) for e in self.EXTRA_KERNEL))
+
+    def nbytes(self) -> int:
+        return sum(a.nbytes for a in self.all_arrays().values())
+
+
+F8, I8 = np.float64, np.int64
+
+
+class ParticleState(ArrayState):
+    """Per-particle state (SI units). ``ParticleState(x=..., r=..., m=...)``; see FIELDS."""
+
+    FIELDS = (
+        Field("x", F8, (3,), "position [m]", required=True),
+        Field("r", F8, (), "radius [m]", required=True),
+        Field("v", F8, (3,), "velocity [m/s]"),
+        Field("w", F8, (3,), "angular velocity [rad/s]"),
+        Field("f", F8, (3,), "force of the current step [N]"),
+        Field("t", F8, (3,), "torque of the current step [N m]"),
+        Field("m", F8, (), "mass [kg]", default=lambda s, n: np.ones(n)),
+        Field("inertia", F8, (), "scalar moment of inertia [kg m²]",
+              default=lambda s, n: 0.4 * s.m * s.r**2),
+        Field("volume", F8, (), "representative volume V_i [m³] (DESIGN §1.2)",
+              default=lambda s, n: 4.0 / 3.0 * np.pi * s.r**3),
+        Field("sigma", F8, (3, 3), "averaged stress tensor of the last step [Pa] (seed Eq. 1)"),
+        Field("skin", I8, (), "1 for surface (skin) particles, else 0"),
+        Field("stress_source", I8, (), "particle whose tensor this one takes (itself inside, an "
+              "interior neighbour on the skin)", default=lambda s, n: np.arange(n, dtype=IDX)),
+        Field("x0", F8, (3,), "reference (initial) position [m]",
+              default=lambda s, n: s.x.copy()),
+        # work arrays of one step (rebuilt every step: not checkpointed)
+        Field("sraw", F8, (3, 3), "Σ F⊗l of the step, before /V and symmetrisation [N m]",
+              checkpoint=False),
+        Field("dmat", F8, (6,), "translational damping matrix Σ c (xx yy zz xy yz xz) [N s/m]",
+              checkpoint=False),
+        Field("rmat", F8, (6,), "rotational damping matrix [N m s]", checkpoint=False),
+        Field("fp", F8, (), "bound on f(σ_p) of the break check's convexity skip [Pa]",
+              checkpoint=False),
+        Field("sp", F8, (), "max |σ_p entry|, scale of the skip's rounding slack [Pa]",
+              checkpoint=False),
+    )
 
     @property
     def n(self) -> int:
-        return int(self.r.shape[0])
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """All arrays by field name (for checkpoints)."""
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+        return self._n
 
 
-@dataclass
-class BondState:
-    """Per-bond state: the bonded pairs of the initial packing (DESIGN §1.1–1.8).
+def _no_incidence(s, n):
+    return np.zeros(0, dtype=IDX)
 
-    i, j: particle indices, int64 ``[nb]`` (i < j).
-    d0: initial centre distance [m]; area: contact area A [m^2] (frozen after set-up).
-    kn, kt: normal and tangential stiffness [N/m] (k_n = E A / d0, k_t = G A / d0).
-    kb, ktw: bending and torsional stiffness [N m/rad] (E I / d0, G J / d0).
-    intact: 1 while the bond holds, 0 once broken (a broken bond is a frictional contact).
-    normal: unit normal of the last step (from j to i), ``[nb, 3]``.
-    ft: tangential spring force on i [N] (history, global frame), ``[nb, 3]``.
-    fx: extra (non-local) shear force on i of the last step [N] (not integrated), ``[nb, 3]``.
-    moment: bending + torsion moment on i [N m] (history, global frame), ``[nb, 3]``.
-    force: total force on i of the last step [N]; torque_i / torque_j: torque on i and on j
-    [N m]; all ``[nb, 3]`` (written by the bond kernel, gathered per particle).
-    """
 
-    i: np.ndarray
-    j: np.ndarray
-    d0: np.ndarray
-    area: np.ndarray
-    kn: np.ndarray = None
-    kt: np.ndarray = None
-    kb: np.ndarray = None
-    ktw: np.ndarray = None
-    intact: np.ndarray = None
-    normal: np.ndarray = None
-    ft: np.ndarray = None
-    fx: np.ndarray = None
-    moment: np.ndarray = None
-    force: np.ndarray = None
-    torque_i: np.ndarray = None
-    torque_j: np.ndarray = None
+class BondState(ArrayState):
+    """Per-bond state: the bonded pairs of the initial packing (DESIGN §1.1–1.8); see FIELDS.
+    ``ptr``/``ent`` (the per-particle incidence lists of the gather) are set by
+    :meth:`set_incidence`, which needs the particle count."""
 
-    def __post_init__(self) -> None:
-        self.i = np.ascontiguousarray(self.i, dtype=IDX)
-        self.j = np.ascontiguousarray(self.j, dtype=IDX)
-        self.d0 = np.ascontiguousarray(self.d0, dtype=np.float64)
-        self.area = np.ascontiguousarray(self.area, dtype=np.float64)
-        nb = self.nb
-        for name in ("kn", "kt", "kb", "ktw"):
-            if getattr(self, name) is None:
-                setattr(self, name, np.zeros(nb))
-        if self.intact is None:
-            self.intact = np.ones(nb, dtype=IDX)
-        for name in ("normal", "ft", "fx", "moment", "force", "torque_i", "torque_j"):
-            if getattr(self, name) is None:
-                setattr(self, name, _zeros3(nb))
+    FIELDS = (
+        Field("i", I8, (), "first particle (i < j)", required=True),
+        Field("j", I8, (), "second particle", required=True),
+        Field("d0", F8, (), "initial centre distance [m]", required=True),
+        Field("area", F8, (), "contact area A [m²] (frozen after set-up)", required=True),
+        Field("kn", F8, (), "normal stiffness k_n = E A / d0 [N/m]"),
+        Field("kt", F8, (), "tangential stiffness k_t = G A / d0 [N/m]"),
+        Field("kb", F8, (), "bending stiffness E I / d0 [N m/rad]"),
+        Field("ktw", F8, (), "torsional stiffness G J / d0 [N m/rad]"),
+        Field("intact", I8, (), "1 while the bond holds, 0 once broken (then a frictional "
+              "contact)", default=lambda s, n: np.ones(n, dtype=IDX)),
+        Field("normal", F8, (3,), "unit normal of the last step, from j to i"),
+        Field("ft", F8, (3,), "tangential spring force on i [N] (history, global frame)"),
+        Field("fx", F8, (3,), "extra (non-local) shear force on i of the last step [N]"),
+        Field("moment", F8, (3,), "bending + torsion moment on i [N m] (history)"),
+        Field("force", F8, (3,), "total elastic force on i of the last step [N] (read by the "
+              "break record before the bond kernel runs)"),
+        Field("torque_i", F8, (3,), "torque on i of the last step [N m]"),
+        Field("torque_j", F8, (3,), "torque on j of the last step [N m]"),
+        # constants and work arrays (rebuilt: not checkpointed)
+        Field("cbond", F8, (2,), "viscous coefficients (c_n, c_t) [N s/m], constant",
+              checkpoint=False),
+        Field("fdamp", F8, (3,), "damping force on i of the step [N]", checkpoint=False),
+        Field("cdamp", F8, (2,), "damping coefficients in force this step [N s/m]",
+              checkpoint=False),
+        Field("branch", F8, (), "a_i, centre of i to the contact point [m]", checkpoint=False),
+        Field("dist", F8, (), "centre distance d of the step [m]", checkpoint=False,
+              default=lambda s, n: s.d0.copy()),
+        # break records of the compiled loop (see nldem._advance); moved into the event log
+        Field("brk_step", I8, (), "step at which the bond broke, −1 while intact",
+              checkpoint=False, default=lambda s, n: np.full(n, -1, dtype=IDX)),
+        Field("brk_mid", F8, (3,), "midpoint when it broke [m]", checkpoint=False),
+        Field("brk_fn", F8, (), "normal force of the step before the break [N], compression > 0",
+              checkpoint=False),
+        Field("brk_ps", F8, (3,), "principal stresses of the bond tensor that broke it [Pa]",
+              checkpoint=False),
+    )
+    #: not per-bond arrays, so outside FIELDS, in the kernel view: the incidence lists and the
+    #: count of breaks not yet moved into the event log ([1])
+    EXTRA_KERNEL = (("ptr", types.int64[::1]), ("ent", types.int64[::1]),
+                    ("nbroken", types.int64[::1]))
+
+    def __init__(self, n: int | None = None, **arrays):
+        super().__init__(n, **arrays)
+        self.ptr = np.zeros(1, dtype=IDX)
+        self.ent = np.zeros(0, dtype=IDX)
+        self.nbroken = np.zeros(1, dtype=IDX)
 
     @property
     def nb(self) -> int:
-        return int(self.i.shape[0])
+        return self._n
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        return {f.name: getattr(self, f.name) for f in fields(self)}
+    def set_incidence(self, n_particles: int) -> None:
+        """The CSR lists (``ptr`` [n+1], ``ent`` [2 nb]) of the bonds of each particle."""
+        from .bonds.build import incidence
+
+        self.ptr, self.ent = incidence(n_particles, self.i, self.j)
 
     def nbytes_per_bond(self) -> float:
-        """Memory of the bond arrays per bond [bytes]."""
-        return sum(a.nbytes for a in self.arrays().values()) / max(self.nb, 1)
+        """Memory of the bond arrays per bond [bytes] (the incidence lists included)."""
+        return (self.nbytes() + self.ptr.nbytes + self.ent.nbytes) / max(self.nb, 1)
+
+
+class ContactArrays(ArrayState):
+    """Per-pair arrays of the unbonded-contact (Verlet) list; ``ptr``/``ent`` as in BondState."""
+
+    FIELDS = (
+        Field("i", I8, (), "first particle", required=True),
+        Field("j", I8, (), "second particle", required=True),
+        Field("ft", F8, (3,), "tangential spring force on i [N] (history)"),
+        Field("normal", F8, (3,), "unit normal of the last evaluation, from j to i"),
+        Field("force", F8, (3,), "elastic force on i [N]", checkpoint=False),
+        Field("fdamp", F8, (3,), "damping force on i [N]", checkpoint=False),
+        Field("cdamp", F8, (2,), "damping coefficients (c_n, c_t) [N s/m]", checkpoint=False),
+        Field("torque_i", F8, (3,), "torque on i [N m]", checkpoint=False),
+        Field("torque_j", F8, (3,), "torque on j [N m]", checkpoint=False),
+        Field("branch", F8, (), "a_i, centre of i to the contact point [m]", checkpoint=False),
+        Field("dist", F8, (), "centre distance [m]", checkpoint=False),
+    )
+
+    EXTRA_KERNEL = BondState.EXTRA_KERNEL[:2]
+
+    def __init__(self, n_particles: int, i, j):
+        super().__init__(None, i=i, j=j)
+        from .bonds.build import incidence
+
+        self.ptr, self.ent = incidence(n_particles, self.i, self.j)
+
+
+class WallArrays(ArrayState):
+    """Per-wall arrays (``[nw, …]``), and in the kernel view the per-particle contact arrays
+    ``history`` (tangential spring force [N]) and ``contact_force`` (force of wall k on
+    particle i [N]), ``[n, nw, 3]`` (set by :class:`nldem.walls.plane.WallSet`)."""
+
+    FIELDS = (
+        Field("point", F8, (3,), "a point of the plane [m] (the centre of a disc/annulus)",
+              required=True),
+        Field("normal", F8, (3,), "unit normal into the specimen", required=True),
+        Field("velocity", F8, (3,), "prescribed velocity [m/s]", required=True),
+        Field("friction", F8, (), "Coulomb friction μ with the spheres", required=True),
+        Field("radii", F8, (2,), "inner, outer radius of the annulus [m] (0, inf: a plane)",
+              required=True),
+        Field("displacement", F8, (3,), "displacement since the start [m]"),
+        Field("reaction", F8, (3,), "force of the specimen on the wall at the last step [N]",
+              checkpoint=False),
+    )
+    EXTRA_KERNEL = (("history", types.float64[:, :, ::1]),
+                    ("contact_force", types.float64[:, :, ::1]))
+
+
+#: the loop's scalars and small arrays, one structure (see nldem._advance)
+LOOP_FIELDS = (
+    ("dt", types.float64, "time step [s]"),
+    ("alpha", types.float64, "Cundall local damping α"),
+    ("gravity", types.float64[::1], "body acceleration [m/s²], [3]"),
+    ("max_magnitude", types.boolean, "symmetrise σ by the larger off-diagonal entry"),
+    ("check", types.boolean, "evaluate the yield surface (a surface that can break)"),
+    ("convex", types.boolean, "the surface is convex (the per-particle skip applies)"),
+    ("has_contacts", types.boolean, "unbonded contacts are on"),
+    ("half_skin_sq", types.float64, "(skin/2)² [m²]: a larger displacement asks a rebuild"),
+    ("step0", types.int64, "step count at the start of the call"),
+    ("clock", types.float64[::1], "[time [s], wall work [J]], in/out"),
+    ("times", types.float64[::1], "out: time at the start of each step done [s]"),
+    ("xref", types.float64[:, ::1], "positions at the last contact-list build [m]"),
+)
+LoopSettings = namedtuple("LoopSettings", [f[0] for f in LOOP_FIELDS], module=__name__)
+LOOP_TYPE = types.NamedTuple([f[1] for f in LOOP_FIELDS], LoopSettings)

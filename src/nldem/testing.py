@@ -52,3 +52,31 @@ def box_sdf(lo, hi):
         return out + np.minimum(q.max(axis=1), 0.0)
 
     return sdf
+
+
+class PairRig:
+    """Single-pair rig for the scalar pair functions of :mod:`nldem._pair` and
+    :mod:`nldem.bonds._law`: two spheres i, j given by centre [m], radius [m], velocity [m/s]
+    and spin [rad/s], and the pair quantities those functions take, computed by them in the
+    order the kernels use (frame, branch lengths, contact-point velocity). Every attribute is a
+    float or a 3-tuple, so a test can hand-compute each function's value from them."""
+
+    def __init__(self, xi=(1e-3, 0.0, 0.0), xj=(-1e-3, 0.0, 0.0), ri=1e-3, rj=1e-3,
+                 vi=(0.0, 0.0, 0.0), vj=(0.0, 0.0, 0.0), wi=(0.0, 0.0, 0.0), wj=(0.0, 0.0, 0.0),
+                 contact_point="mid-gap"):
+        from ._pair import contact_velocity, pair_frame
+
+        t3 = lambda a: tuple(float(c) for c in a)  # noqa: E731
+        self.xi, self.xj, self.vi, self.vj = t3(xi), t3(xj), t3(vi), t3(vj)
+        self.wi, self.wj = t3(wi), t3(wj)
+        self.ri, self.rj = float(ri), float(rj)
+        self.d, self.n = pair_frame(self.xi, self.xj)
+        if contact_point == "mid-gap":   # bonds: centre of i to the middle of the gap
+            self.ai = 0.5 * (self.d + self.ri - self.rj)
+        elif contact_point == "overlap":  # unbonded contacts: the middle of the overlap
+            self.ai = self.ri - 0.5 * (self.ri + self.rj - self.d)
+        else:
+            raise ValueError(f"contact_point = {contact_point!r}: 'mid-gap' or 'overlap'")
+        self.aj = self.d - self.ai
+        self.dvn, self.dvt = contact_velocity(self.vi, self.wi, self.vj, self.wj, self.n,
+                                              self.ai, self.aj)

@@ -36,16 +36,53 @@ def add_damping(dmat, rmat, p, cn, ct, nx, ny, nz, a):
     rmat[p, 5] -= rc * nx * nz
 
 
+@njit(cache=True, inline="always")
+def store_interaction(normal, branch, dist, force_a, fdamp_a, cdamp, torque_i, torque_j,
+                      b, n, ai, d, force, fdamp, cn, ct, ti, tj):
+    """Write interaction b's results into its arrays (the first eight: the fields of the same
+    names of a bond or contact kernel view, taken into local variables before the prange loop —
+    numba 0.68 loses writes made through a tuple inside prange): normal n, branch a_i [m],
+    distance d [m], elastic force on i [N], damping force on i [N], damping coefficients
+    (c_n, c_t) [N s/m], torques on i and on j [N m] (3-tuples) — what :func:`gather` reads."""
+    branch[b] = ai
+    dist[b] = d
+    cdamp[b, 0] = cn
+    cdamp[b, 1] = ct
+    for c in range(3):
+        normal[b, c] = n[c]
+        force_a[b, c] = force[c]
+        fdamp_a[b, c] = fdamp[c]
+        torque_i[b, c] = ti[c]
+        torque_j[b, c] = tj[c]
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch, dist,
-           f, t, sraw, dmat, rmat, init):
-    """Add interaction forces, torques and stress moments into rows of f, t, sraw, and the
-    damping matrices into dmat / rmat (zeroing them first when ``init``).
+def gather(P, K, init):
+    """Add interaction forces, torques and stress moments into rows of P.f, P.t, P.sraw, and
+    the damping matrices into P.dmat / P.rmat (zeroing them first when ``init``). K: the
+    interactions (a bond or contact kernel view: i, force, fdamp, cdamp, torque_i, torque_j,
+    normal, branch, dist and the incidence lists ptr, ent).
 
     dmat[p] = Σ c_t I + (c_n − c_t) n⊗n (translational damping of p by its contacts) and
     rmat[p] = Σ c_t a_p² (I − n⊗n) (rotational), stored as (xx, yy, zz, xy, yz, xz): the
     integrator uses them to treat the damping force implicitly in p's own velocity.
     """
+    f = P.f
+    t = P.t
+    sraw = P.sraw
+    dmat = P.dmat
+    rmat = P.rmat
+    ptr = K.ptr
+    ent = K.ent
+    bi = K.i
+    force = K.force
+    fdamp = K.fdamp
+    cdamp = K.cdamp
+    normal = K.normal
+    torque_i = K.torque_i
+    torque_j = K.torque_j
+    branch = K.branch
+    dist = K.dist
     n = ptr.shape[0] - 1
     for p in prange(n):
         if init:
@@ -79,12 +116,17 @@ def gather(ptr, ent, bi, force, fdamp, cdamp, torque_i, torque_j, normal, branch
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def finish_stress(sraw, volume, src, sigma, max_magnitude):
-    """σ_p = sym(sraw[s] / V_s) with s = src[p] (skin particles take an interior tensor).
+def finish_stress(P, max_magnitude):
+    """σ_p = sym(sraw[s] / V_s) with s = stress_source[p] (skin particles take an interior
+    tensor), written into P.sigma [Pa].
 
     Symmetrisation: plain average ½(S + Sᵀ), or (``max_magnitude``) the off-diagonal entry of
     larger magnitude of each pair, as the reference implementation does.
     """
+    sraw = P.sraw
+    volume = P.volume
+    src = P.stress_source
+    sigma = P.sigma
     n = sraw.shape[0]
     for p in prange(n):
         s = src[p]

@@ -10,7 +10,9 @@ Per candidate pair c = (i, j) from the Verlet list (normal n from j to i, overla
 * tangential spring, incremental (history rotated into the new contact plane), capped by
   Coulomb friction |F_t| ≤ μ F_n; viscous damping 2γ√(m* k) (tangential: (2/7)·m*).
 Out of contact every output and the history are zero. Outputs as the bond kernel: elastic force
-on i, damping force on i, torques on i and j, normal, branch length a_i and distance.
+on i, damping force on i, torques on i and j, normal, branch length a_i and distance; the
+pair physics are the scalar functions of :mod:`nldem._pair`, shared with the bond and wall
+kernels.
 """
 from __future__ import annotations
 
@@ -18,104 +20,79 @@ import math
 
 from numba import njit, prange
 
-from .._pair import carry, contact_velocity, lever_torques, pair_normal, pair_spin
-from .._vec import FASTMATH, dot
+from .._pair import (add3, carry, contact_velocity, dashpot, dashpot_coefficients,
+                     frictional_spring, hertz_mindlin, lever_torques, mean_spin, pair_frame,
+                     tangential_part)
+from .._vec import FASTMATH, row3, store3
+from ..assembly._kernels import store_interaction
 from ..material import GAMMA, HERTZ, MU, NU, SHEAR_MOD, YOUNG
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def contact_forces(x, v, w, r, m, ci, cj, ft, normal, force, fdamp, cdamp, torque_i, torque_j,
-                   branch, dist, law, dt):
+def contact_forces(P, C, law, dt):
+    """Evaluate every candidate pair of the Verlet list once (prange over pairs). P: particles,
+    C: contacts (:class:`nldem.state.ContactArrays` kernel view), law: the float table, dt [s]."""
+    x = P.x
+    v = P.v
+    w = P.w
+    r = P.r
+    m = P.m
     young = law[YOUNG]
     gmod = law[SHEAR_MOD]
     nu = law[NU]
     mu = law[MU]
     gamma = law[GAMMA]
     hertz = law[HERTZ]
-    nc = ci.shape[0]
-    for c in prange(nc):
-        i = ci[c]
-        j = cj[c]
-        d, nx, ny, nz = pair_normal(x, i, j)
+    zero = (0.0, 0.0, 0.0)
+    # arrays written inside the prange loop are local variables (see the bond kernel)
+    c_ft = C.ft
+    normal = C.normal
+    branch = C.branch
+    dist = C.dist
+    force = C.force
+    fdamp = C.fdamp
+    cdamp = C.cdamp
+    torque_i = C.torque_i
+    torque_j = C.torque_j
+    for c in prange(C.i.shape[0]):
+        i = C.i[c]
+        j = C.j[c]
+        d, n = pair_frame(row3(x, i), row3(x, j))
         ov = r[i] + r[j] - d
         ai = r[i] - 0.5 * ov
-        branch[c] = ai
-        dist[c] = d
         if ov <= 0.0:
-            cdamp[c, 0] = 0.0
-            cdamp[c, 1] = 0.0
-            for k in range(3):
-                ft[c, k] = 0.0
-                force[c, k] = 0.0
-                fdamp[c, k] = 0.0
-                torque_i[c, k] = 0.0
-                torque_j[c, k] = 0.0
-            normal[c, 0] = nx
-            normal[c, 1] = ny
-            normal[c, 2] = nz
+            store3(c_ft, c, zero)
+            store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
+                              c, n, ai, d, zero, zero, 0.0, 0.0, zero, zero)
             continue
         aj = d - ai
-        tx, ty, tz = ft[c, 0], ft[c, 1], ft[c, 2]
-        if tx != 0.0 or ty != 0.0 or tz != 0.0:
-            cs, sn = pair_spin(w, i, j, nx, ny, nz, dt)
-            tx, ty, tz = carry(tx, ty, tz, normal[c, 0], normal[c, 1], normal[c, 2], nx, ny, nz, cs, sn)
-            tn = dot(tx, ty, tz, nx, ny, nz)
-            tx -= tn * nx
-            ty -= tn * ny
-            tz -= tn * nz
-        normal[c, 0] = nx
-        normal[c, 1] = ny
-        normal[c, 2] = nz
-        dvn, dvtx, dvty, dvtz = contact_velocity(v, w, i, j, nx, ny, nz, ai, aj)
+        wi = row3(w, i)
+        wj = row3(w, j)
+        h = row3(c_ft, c)
+        if h[0] != 0.0 or h[1] != 0.0 or h[2] != 0.0:
+            cs, sn = mean_spin(wi, wj, n, dt)
+            h = tangential_part(carry(h, row3(normal, c), n, cs, sn), n)
+        dvn, dvt = contact_velocity(row3(v, i), wi, row3(v, j), wj, n, ai, aj)
         if hertz != 0.0:
-            rstar = r[i] * r[j] / (r[i] + r[j])
-            estar = young / (2.0 * (1.0 - nu * nu))
-            gstar = gmod / (2.0 * (2.0 - nu))
-            kn = 2.0 * estar * math.sqrt(rstar * ov)
-            fn = 4.0 / 3.0 * estar * math.sqrt(rstar) * ov**1.5
-            kt = 8.0 * gstar * math.sqrt(rstar * ov)
+            fn, kn, kt = hertz_mindlin(young / (2.0 * (1.0 - nu * nu)), gmod / (2.0 * (2.0 - nu)),
+                                       r[i] * r[j] / (r[i] + r[j]), ov)
         else:
             kn = young * math.pi * 0.25 * (r[i] + r[j])
             fn = kn * ov
             kt = kn * gmod / young
-        mstar = m[i] * m[j] / (m[i] + m[j])
-        cn = 2.0 * gamma * math.sqrt(mstar * kn)
-        ct = 2.0 * gamma * math.sqrt(2.0 / 7.0 * mstar * kt)
-        tx -= kt * dvtx * dt
-        ty -= kt * dvty * dt
-        tz -= kt * dvtz * dt
-        tmag = math.sqrt(tx * tx + ty * ty + tz * tz)
-        tmax = mu * fn
-        if tmag > tmax:
-            sc = tmax / tmag
-            tx *= sc
-            ty *= sc
-            tz *= sc
+        cn, ct = dashpot_coefficients(gamma, m[i] * m[j] / (m[i] + m[j]), kn, kt)
+        ft, sliding = frictional_spring(h, kt, dvt, dt, fn, mu)
+        if sliding:
             ct = 0.0
-        ft[c, 0] = tx
-        ft[c, 1] = ty
-        ft[c, 2] = tz
-        force[c, 0] = fn * nx + tx
-        force[c, 1] = fn * ny + ty
-        force[c, 2] = fn * nz + tz
-        fdn = -cn * dvn
-        # no clamp: the linear dashpot's e(γ) relation (e = 0 ⇒ γ = 1) assumes none;
-        # clamping the pull would let a critically damped sphere leave at ~e⁻² of its speed
-        cdamp[c, 0] = cn
-        cdamp[c, 1] = ct
-        fdamp[c, 0] = fdn * nx - ct * dvtx
-        fdamp[c, 1] = fdn * ny - ct * dvty
-        fdamp[c, 2] = fdn * nz - ct * dvtz
-        qx = tx - ct * dvtx
-        qy = ty - ct * dvty
-        qz = tz - ct * dvtz
-        c1x, c1y, c1z, c2x, c2y, c2z = lever_torques(nx, ny, nz, ai, aj, qx, qy, qz)
-        torque_i[c, 0] = c1x
-        torque_i[c, 1] = c1y
-        torque_i[c, 2] = c1z
-        torque_j[c, 0] = c2x
-        torque_j[c, 1] = c2y
-        torque_j[c, 2] = c2z
+        store3(c_ft, c, ft)
+        # no clamp of the dashpot: the linear dashpot's e(γ) relation (e = 0 ⇒ γ = 1) assumes
+        # none; clamping the pull would let a critically damped sphere leave at ~e⁻² of its speed
+        fd = dashpot(cn, ct, dvn, dvt, n)
+        q = (ft[0] - ct * dvt[0], ft[1] - ct * dvt[1], ft[2] - ct * dvt[2])
+        ti, tj = lever_torques(n, ai, aj, q)
+        store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
+                          c, n, ai, d, add3((fn * n[0], fn * n[1], fn * n[2]), ft), fd, cn, ct,
+                          ti, tj)
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)

@@ -9,17 +9,19 @@ from __future__ import annotations
 import numpy as np
 
 from ..assembly._kernels import gather
-from ..bonds.build import incidence
 from ..neighbors import cell_list_pairs
+from ..state import ContactArrays
 from ._kernels import contact_forces, max_displacement_sq
 
 IDX = np.int64
 
 
-class ContactSet:
-    """Verlet list of unbonded candidate pairs with their per-pair state.
+class ContactSet(ContactArrays):
+    """Verlet list of unbonded candidate pairs with their per-pair arrays
+    (:class:`nldem.state.ContactArrays`, reallocated at each rebuild).
 
-    skin: extra search distance [m]; the list holds pairs with gap ≤ skin at build time.
+    n: particle count; bond_i, bond_j: the bonded pairs (excluded); skin: extra search distance
+    [m]; the list holds pairs with gap ≤ skin at build time.
     """
 
     def __init__(self, n: int, bond_i: np.ndarray, bond_j: np.ndarray, skin: float):
@@ -31,21 +33,8 @@ class ContactSet:
         self._alloc(np.zeros(0, IDX), np.zeros(0, IDX))
 
     def _alloc(self, ci, cj):
-        k = len(ci)
-        self.i, self.j = ci, cj
-        self.ft = np.zeros((k, 3))
-        self.normal = np.zeros((k, 3))
-        self.force = np.zeros((k, 3))
-        self.fdamp = np.zeros((k, 3))
-        self.cdamp = np.zeros((k, 2))
-        self.torque_i = np.zeros((k, 3))
-        self.torque_j = np.zeros((k, 3))
-        self.branch = np.zeros(k)
-        self.dist = np.zeros(k)
-        self.ptr, self.ent = incidence(self.n, ci, cj)
-
-    def __len__(self) -> int:
-        return len(self.i)
+        """(Re)allocate the per-pair arrays for the pair list (ci, cj), zeroed."""
+        ContactArrays.__init__(self, self.n, ci, cj)
 
     def rebuild(self, x: np.ndarray, r: np.ndarray) -> None:
         ci, cj = cell_list_pairs(x, r, self.skin)
@@ -72,16 +61,14 @@ class ContactSet:
         if self.xref is None or max_displacement_sq(p.x, self.xref) > (0.5 * self.skin) ** 2:
             self.rebuild(p.x, p.r)
 
-    def forces(self, p, law, dt, sraw, dmat, rmat) -> None:
-        """Contact kernel, then gather into p.f, p.t and the stress moments (added)."""
+    def forces(self, P, law, dt) -> None:
+        """Contact kernel, then gather into P.f, P.t and the stress moments (added); P: the
+        particles' kernel view."""
         if len(self.i) == 0:
             return
-        contact_forces(p.x, p.v, p.w, p.r, p.m, self.i, self.j, self.ft, self.normal,
-                       self.force, self.fdamp, self.cdamp, self.torque_i, self.torque_j,
-                       self.branch, self.dist, law, dt)
-        gather(self.ptr, self.ent, self.i, self.force, self.fdamp, self.cdamp, self.torque_i,
-               self.torque_j, self.normal, self.branch, self.dist, p.f, p.t, sraw, dmat, rmat,
-               False)
+        C = self.kernel()
+        contact_forces(P, C, law, dt)
+        gather(P, C, False)
 
     @property
     def active(self) -> int:

@@ -9,6 +9,7 @@ from numba import njit, prange, types
 
 from nldem.failure.principal import principal_stresses
 from nldem.failure.surface import BOUND_TYPE, FN_TYPE
+from nldem.state import BondState, ParticleState
 
 _I1 = types.int64[::1]
 _F3 = types.float64[:, :, ::1]
@@ -50,12 +51,15 @@ def check_kernel(bi, bj, intact, sigma, params, fn, bound, flag):
             flag[b] = 1
 
 
-@njit(types.void(_F3, _P, FN_TYPE, BOUND_TYPE, _P, _P), cache=True, parallel=True,
-      error_model="numpy")
-def particle_yield(sigma, params, fn, bound, fp, sp):
-    """The per-particle pass of :func:`break_bonds` for convex surfaces: fp[p] ≥ f(σ_p) [Pa] —
+@njit(types.void(ParticleState.KERNEL_TYPE, _P, FN_TYPE, BOUND_TYPE), cache=True,
+      parallel=True, error_model="numpy")
+def particle_yield(P, params, fn, bound):
+    """The per-particle pass of :func:`break_bonds` for convex surfaces: P.fp[p] ≥ f(σ_p) [Pa] —
     the surface's bound where that is below zero, else f itself from the principal stresses —
-    and sp[p] = max |σ_p entry| [Pa] (the scale of the rounding slack)."""
+    and P.sp[p] = max |σ_p entry| [Pa] (the scale of the rounding slack)."""
+    sigma = P.sigma
+    fp = P.fp
+    sp = P.sp
     for p in prange(sigma.shape[0]):
         sxx = sigma[p, 0, 0]
         syy = sigma[p, 1, 1]
@@ -71,23 +75,34 @@ def particle_yield(sigma, params, fn, bound, fp, sp):
         sp[p] = max(abs(sxx), abs(syy), abs(szz), abs(sxy), abs(syz), abs(sxz))
 
 
-@njit(types.int64(_I1, _I1, _I1, _F3, _P, FN_TYPE, BOUND_TYPE, types.boolean, _P, _P,
-                  types.float64[:, ::1], types.float64[:, ::1], types.float64[:, ::1], types.int64,
-                  _I1, types.float64[:, ::1], _P, types.float64[:, ::1]),
+@njit(types.int64(ParticleState.KERNEL_TYPE, BondState.KERNEL_TYPE, _P, FN_TYPE, BOUND_TYPE,
+                  types.boolean, types.int64),
       cache=True, parallel=True, error_model="numpy")
-def break_bonds(bi, bj, intact, sigma, params, fn, bound, convex, fp, sp, x, force, normal,
-                step, brk_step, brk_mid, brk_fn, brk_ps):
+def break_bonds(P, B, params, fn, bound, convex, step):
     """The break check of the compiled time loop: like :func:`check_kernel`, but it also breaks
-    the bonds (intact[b] = 0) and records, per newly broken bond b, brk_step[b] = step, the
-    midpoint brk_mid[b] [m], the normal force of the step before brk_fn[b] = F_b·n_b [N]
-    (compression > 0) and the principal stresses brk_ps[b] [Pa]. Returns how many broke.
+    the bonds (B.intact[b] = 0) and records, per newly broken bond b, B.brk_step[b] = step, the
+    midpoint B.brk_mid[b] [m], the normal force of the step before B.brk_fn[b] = F_b·n_b [N]
+    (compression > 0) and the principal stresses B.brk_ps[b] [Pa]. Returns how many broke.
 
-    convex: f is convex in σ, and fp, sp hold :func:`particle_yield` of this step's tensors
+    convex: f is convex in σ, and P.fp, P.sp hold :func:`particle_yield` of this step's tensors
     (fp_i ≥ f(σ_i)). Then f(σ_b) ≤ ½(f(σ_i) + f(σ_j)) ≤ ½(fp_i + fp_j) (Jensen), so a bond with
     ½(fp_i + fp_j) + slack < 0 cannot break and is skipped before its own bound; the slack
     SLACK_CONVEX·(|fp_i| + |fp_j| + s_i + s_j) covers the rounding of the closed-form
     eigenvalues (a few ε of the tensor scale).
     """
+    x = P.x
+    sigma = P.sigma
+    fp = P.fp
+    sp = P.sp
+    bi = B.i
+    bj = B.j
+    intact = B.intact
+    force = B.force
+    normal = B.normal
+    brk_step = B.brk_step
+    brk_mid = B.brk_mid
+    brk_fn = B.brk_fn
+    brk_ps = B.brk_ps
     count = 0
     for b in prange(bi.shape[0]):
         if intact[b] == 0:

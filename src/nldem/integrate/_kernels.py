@@ -58,7 +58,18 @@ def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def symplectic_euler(x, v, w, f, t, m, inertia, dmat, rmat, dt, alpha, gravity):
+def symplectic_euler(P, dt, alpha, gravity):
+    """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
+    local damping, gravity: body acceleration [m/s²], [3]."""
+    x = P.x
+    v = P.v
+    w = P.w
+    f = P.f
+    t = P.t
+    m = P.m
+    inertia = P.inertia
+    dmat = P.dmat
+    rmat = P.rmat
     n = x.shape[0]
     for i in prange(n):
         fx = f[i, 0] + m[i] * gravity[0]

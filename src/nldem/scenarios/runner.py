@@ -68,7 +68,6 @@ def build(cfg):
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
-    sim.critical_time_step = dt_crit
     scen.start(sim)
     return scen, sim, {"specimen": specimen, "packing": packing}
 

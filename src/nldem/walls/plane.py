@@ -5,6 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..state import WallArrays
+
 
 @dataclass
 class PlaneWall:
@@ -31,21 +33,24 @@ class PlaneWall:
         self.velocity = np.asarray(self.velocity, dtype=np.float64).copy()
 
 
-class WallSet:
-    """Struct-of-arrays view of the walls for the kernels, plus per-contact spring history."""
+class WallSet(WallArrays):
+    """The walls as struct-of-arrays for the kernels (:class:`nldem.state.WallArrays`), plus the
+    per-contact arrays ``history`` (tangential spring force [N]) and ``contact_force`` (force of
+    wall k on particle i [N]), ``[n_particles, nw, 3]``."""
 
     def __init__(self, walls: list[PlaneWall], n_particles: int):
         self.walls = list(walls)
         nw = len(self.walls)
-        self.point = np.array([w.point for w in self.walls], dtype=np.float64).reshape(nw, 3)
-        self.normal = np.array([w.normal for w in self.walls], dtype=np.float64).reshape(nw, 3)
-        self.velocity = np.array([w.velocity for w in self.walls], dtype=np.float64).reshape(nw, 3)
-        self.friction = np.array([w.friction for w in self.walls], dtype=np.float64)
-        self.radii = np.array([[w.inner_radius, w.outer_radius] for w in self.walls],
-                              dtype=np.float64).reshape(nw, 2)
+        super().__init__(
+            nw,
+            point=np.array([w.point for w in self.walls], dtype=np.float64).reshape(nw, 3),
+            normal=np.array([w.normal for w in self.walls], dtype=np.float64).reshape(nw, 3),
+            velocity=np.array([w.velocity for w in self.walls], dtype=np.float64).reshape(nw, 3),
+            friction=np.array([w.friction for w in self.walls], dtype=np.float64),
+            radii=np.array([[w.inner_radius, w.outer_radius] for w in self.walls],
+                           dtype=np.float64).reshape(nw, 2))
         self.history = np.zeros((n_particles, nw, 3))
         self.contact_force = np.zeros((n_particles, nw, 3))
-        self.displacement = np.zeros((nw, 3))
 
     def __len__(self) -> int:
         return len(self.walls)
