@@ -193,6 +193,38 @@ def test_bad_input_is_a_config_error_before_any_run(tmp_path, path, value, words
         assert w in str(exc.value)
 
 
+@pytest.mark.parametrize("path,value,message", [
+    (("calibration", "budget"), 0, "calibration.budget = 0: must be >= 1"),
+    (("calibration", "budget"), True, "calibration.budget = true: expected an integer, got bool"),
+    (("calibration", "aim"), 1.5, "calibration.aim = 1.5: must be in (0, 1]"),
+    (("calibration", "xtol"), float("nan"), "calibration.xtol = nan: must be a finite number"),
+    (("tests", "ucs", "target"), -5e6, "tests.ucs.target = -5000000.0: must be > 0 Pa or N"),
+    (("tests", "bts", "tolerance"), 1.0, "tests.bts.tolerance = 1.0: must be in (0, 1)"),
+    (("tests", "bts", "max_change"), -0.1, "tests.bts.max_change = -0.1: must be >= 0"),
+    (("tests", "ucs", "quantity"), "peak_stres",
+     'tests.ucs.quantity = "peak_stres": must be one of "peak_stress", "peak_force", "young_modulus", '
+     '"poisson_ratio", "peak_strain" (did you mean "peak_stress"?)'),
+    (("parameters", "failure.tensile_strength", "start"), "4e6",
+     'parameters.failure.tensile_strength.start = "4e6": expected a number, got str'),
+])
+def test_spec_values_are_checked_like_config_values(path, value, message):
+    """The calibration spec's values go through the config schema's Field.validate: the same
+    checks and the same message form ('KEY = VALUE: what') as an nldem config key."""
+    with pytest.raises(ConfigError) as exc:
+        load_spec(_bad(path, value))
+    assert str(exc.value) == message
+
+
+def test_spec_normalises_like_config():
+    spec = load_spec(_bad(("calibration", "budget"), 50.0))  # an integral float, as in the config
+    assert spec.budget == 50 and type(spec.budget) is int
+    spec = load_spec(_bad(("parameters", "contact.friction", "max"), 1))
+    assert type(spec.parameters["contact.friction"].max) is float
+    # a run's own config keys: the config's message, prefixed with the test
+    with pytest.raises(ConfigError, match=r"^tests.ucs: specimen.count = 5: must be >= 10$"):
+        load_spec(_bad(("calibration", "base"), ["specimen.count=5"]))
+
+
 def test_inconsistent_band_and_unknown_parameter(tmp_path):
     cfg = config()
     cfg["tests"]["bts"] = {"target": 7e6, "low": 8e6, "high": 9e6, "vary": "failure.tensile_strength"}

@@ -35,7 +35,7 @@ from typing import Any, Mapping
 
 from ..errors import ConfigError
 from ..io.config import load_config
-from ..io.schema import SCHEMA, fmt_value
+from ..io.schema import SCHEMA, F, Field, FloatList, fmt_value
 
 __all__ = ["Parameter", "TestSpec", "CalibrationSpec", "SweepSpec", "load_spec", "DEFAULT_QUANTITY"]
 
@@ -44,12 +44,6 @@ DEFAULT_QUANTITY = {"ucs": "peak_stress", "bts": "peak_stress", "shear": "peak_f
 QUANTITIES = ("peak_stress", "peak_force", "young_modulus", "poisson_ratio", "peak_strain")
 METHODS = ("staged", "least_squares")
 
-_CAL_KEYS = {"method", "surface", "budget", "cycles", "aim", "probes", "base", "xtol",
-             "fd_step", "stage_budget"}
-_PAR_KEYS = {"start", "min", "max", "scale", "also"}
-_TEST_KEYS = {"scenario", "target", "tolerance", "low", "high", "quantity", "vary",
-              "max_change", "overrides"}
-_SWEEP_KEYS = {"values", "mode", "tests", "scenario", "quantity", "overrides", "plot_x"}
 
 
 @dataclass
@@ -169,33 +163,91 @@ class CalibrationSpec:
 
 
 # ---------------------------------------------------------------------------------------------
-def _num(where: str, v: Any, *, positive=False, nonneg=False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise ConfigError(f"{where} = {fmt_value(v)}: expected a finite number")
-    if positive and v <= 0:
-        raise ConfigError(f"{where} = {fmt_value(v)}: must be > 0")
-    if nonneg and v < 0:
-        raise ConfigError(f"{where} = {fmt_value(v)}: must be >= 0")
-    return float(v)
+# Field definitions of the calibration config: the same Field class as the nldem config schema
+# (nldem.io.schema), so every value is checked by the same code and an error names its key the
+# same way ("tests.ucs.target = -5000000.0: must be > 0 Pa or N"). A default of None marks a key
+# that has no default (required, or derived from other keys). Structured entries (override lists,
+# key lists, sweep value tables) have no schema type; they are checked by the functions below.
+_STRUCTURED = object()  # placeholder type: checked by a dedicated function, not Field.validate
+
+# fmt: off
+CAL_FIELDS: dict[str, Field] = {
+    "method":       F(str,   "staged", choices=METHODS, doc="the calibration method"),
+    "surface":      F(str,   "", doc='yield surface set in every test (failure.surface); "" = as configured'),
+    "budget":       F(int,   40, min=1, doc="most distinct simulations (cached ones included)"),
+    "cycles":       F(int,   4, min=1, doc="most passes of the staged loop"),
+    "aim":          F(float, 0.5, min=0, max=1, min_exclusive=True, doc="a root find aims at this fraction of each band"),
+    "probes":       F(int,   0, min=0, doc="trial values per root-find round; 0 = number of workers"),
+    "base":         F(_STRUCTURED, [], doc='overrides of every run: "KEY=VALUE" strings or a table'),
+    "xtol":         F(float, 1e-3, min=0, min_exclusive=True, doc="smallest root-find bracket (in u)"),
+    "fd_step":      F(float, 0.05, min=0, min_exclusive=True, doc="least squares: Jacobian step (fraction of the range)"),
+    "stage_budget": F(int,   10, min=0, doc="most runs per stage; 0 = no limit"),
+}
+PAR_FIELDS: dict[str, Field] = {
+    "start":        F(float, None, doc="start value (required)"),
+    "min":          F(float, None, doc="lower bound (required)"),
+    "max":          F(float, None, doc="upper bound (required)"),
+    "scale":        F(str,   None, choices=("log", "linear"), doc='root-find variable; default "log" when min > 0, else "linear"'),
+    "also":         F(_STRUCTURED, [], doc="config keys set to the same value"),
+}
+TEST_FIELDS: dict[str, Field] = {
+    "scenario":     F(str,   None, doc="scenario name or TOML path; default: the test's name"),
+    "target":       F(float, None, "Pa or N", min=0, min_exclusive=True, doc="target value (a peak stress or force magnitude)"),
+    "tolerance":    F(float, None, min=0, max=1, min_exclusive=True, max_exclusive=True, doc="relative half band"),
+    "low":          F(float, None, "Pa or N", min=0, min_exclusive=True, doc="lower edge of the band (with high)"),
+    "high":         F(float, None, "Pa or N", min=0, min_exclusive=True, doc="upper edge of the band (with low)"),
+    "quantity":     F(str,   None, choices=QUANTITIES, doc="summary quantity; default by scenario"),
+    "vary":         F(str,   "", doc='the parameter this stage varies; "" = check only'),
+    "max_change":   F(float, 0.0, min=0, doc="> 0: a stage moves its parameter by at most this fraction"),
+    "overrides":    F(_STRUCTURED, [], doc='overrides of this test: "KEY=VALUE" strings or a table'),
+}
+SWEEP_FIELDS: dict[str, Field] = {
+    "values":       F(_STRUCTURED, None, doc="parameter = [values] or {min, max, num, scale}"),
+    "mode":         F(str,   "grid", choices=("grid", "zip"), doc="Cartesian product or i-th value of each"),
+    "tests":        F(_STRUCTURED, None, doc="tests to run; default: all (or sweep.scenario)"),
+    "scenario":     F(str,   None, doc="stand-alone sweep: one test named after this scenario"),
+    "quantity":     F(str,   None, choices=QUANTITIES, doc="stand-alone sweep: its quantity"),
+    "overrides":    F(_STRUCTURED, [], doc="stand-alone sweep: its overrides"),
+    "plot_x":       F(str,   None, doc="parameter on the plot's x axis; default: the first"),
+}
+RANGE_FIELDS: dict[str, Field] = {  # sweep.values.KEY = {min, max, num, scale}
+    "min":          F(float, None, doc="first value (required)"),
+    "max":          F(float, None, doc="last value (required)"),
+    "num":          F(int,   5, min=1, doc="number of values"),
+    "scale":        F(str,   "linear", choices=("log", "linear"), doc="spacing"),
+}
+# fmt: on
 
 
-def _int(where: str, v: Any, lo: int = 0) -> int:
-    if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-        raise ConfigError(f"{where} = {fmt_value(v)}: expected an integer >= {lo}")
-    return v
-
-
-def _check_keys(where: str, table: Any, allowed: set) -> Mapping:
+def _table(where: str, table: Any, fields: Mapping[str, Field]) -> dict:
+    """Check a TOML table against its field definitions: unknown keys are errors (with a
+    suggestion); every present scalar value is validated and normalised by its Field (named
+    ``where.key``); absent keys get their default (None: no default); structured entries are
+    passed through for their own check."""
     if not isinstance(table, Mapping):
         raise ConfigError(f"{where} = {fmt_value(table)}: expected a table [{where}]")
     for k in table:
-        if k not in allowed:
+        if k not in fields:
             import difflib
 
-            close = difflib.get_close_matches(str(k), sorted(allowed), n=1)
+            close = difflib.get_close_matches(str(k), list(fields), n=1)
             hint = f"; did you mean '{where}.{close[0]}'?" if close else ""
-            raise ConfigError(f"unknown key '{where}.{k}'{hint} (allowed: {', '.join(sorted(allowed))})")
-    return table
+            raise ConfigError(f"unknown key '{where}.{k}'{hint} (allowed: {', '.join(sorted(fields))})")
+    out = {}
+    for k, f in fields.items():
+        if k not in table:
+            out[k] = copy.deepcopy(f.default)
+        elif f.type is _STRUCTURED:
+            out[k] = table[k]
+        else:
+            out[k] = f.validate(f"{where}.{k}", table[k])
+    return out
+
+
+def _require(where: str, t: Mapping, keys) -> None:
+    for k in keys:
+        if t.get(k) is None:
+            raise ConfigError(f"{where}: missing '{k}'")
 
 
 def _overrides(where: str, v: Any) -> list[str]:
@@ -213,7 +265,17 @@ def _toml_value(x: Any) -> str:
     return tomli_w.dumps({"v": x}).split("=", 1)[1].strip()
 
 
-def _schema_number(where: str, name: str) -> None:
+def _names(where: str, v: Any, what: str) -> list[str]:
+    """A name or a list of names (strings)."""
+    if isinstance(v, str):
+        return [v]
+    if not isinstance(v, list) or not all(isinstance(x, str) for x in v):
+        raise ConfigError(f"{where} = {fmt_value(v)}: expected a list of {what}")
+    return list(v)
+
+
+def _schema_number(where: str, name: str) -> Field:
+    """The schema Field of a numeric nldem config key (a fitted or swept parameter)."""
     if name not in SCHEMA:
         import difflib
 
@@ -222,89 +284,71 @@ def _schema_number(where: str, name: str) -> None:
         raise ConfigError(f"{where}: unknown parameter '{name}' (not an nldem config key){hint}")
     if SCHEMA[name].type not in (float, int):
         raise ConfigError(f"{where}: parameter '{name}' is not a numeric config key")
+    return SCHEMA[name]
 
 
-def _parameter(name: str, t: Mapping) -> Parameter:
+def _in_schema(where: str, name: str, value: float) -> None:
+    """``value`` must also be a valid value of the config key ``name`` (its schema range)."""
+    try:
+        SCHEMA[name].validate(name, value)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _parameter(name: str, t: Any) -> Parameter:
     where = f"parameters.{name}"
     _schema_number(where, name)
-    _check_keys(where, t, _PAR_KEYS)
-    for k in ("start", "min", "max"):
-        if k not in t:
-            raise ConfigError(f"{where}: missing '{k}'")
-    start, lo, hi = (_num(f"{where}.{k}", t[k]) for k in ("start", "min", "max"))
+    t = _table(where, t, PAR_FIELDS)
+    _require(where, t, ("start", "min", "max"))
+    start, lo, hi = t["start"], t["min"], t["max"]
     if not lo < hi:
         raise ConfigError(f"{where}: min = {fmt_value(lo)} must be < max = {fmt_value(hi)}")
     if not lo <= start <= hi:
         raise ConfigError(f"{where}.start = {fmt_value(start)} lies outside the bounds "
                           f"[{fmt_value(lo)}, {fmt_value(hi)}]")
-    field_ = SCHEMA[name]
-    for k, v in (("min", lo), ("max", hi), ("start", start)):
-        try:
-            field_.validate(name, v)
-        except ConfigError as exc:
-            raise ConfigError(f"{where}.{k}: {exc}") from None
-    scale = t.get("scale", "log" if lo > 0 else "linear")
-    if scale not in ("log", "linear"):
-        raise ConfigError(f"{where}.scale = {fmt_value(scale)}: expected \"log\" or \"linear\"")
+    for k in ("min", "max", "start"):
+        _in_schema(f"{where}.{k}", name, t[k])
+    scale = t["scale"] if t["scale"] is not None else ("log" if lo > 0 else "linear")
     if scale == "log" and lo <= 0:
         raise ConfigError(f"{where}.scale = \"log\" needs min > 0, got min = {fmt_value(lo)}")
-    also = t.get("also", [])
-    if isinstance(also, str):
-        also = [also]
-    if not isinstance(also, list):
-        raise ConfigError(f"{where}.also = {fmt_value(also)}: expected a list of config keys")
+    also = _names(f"{where}.also", t["also"], "config keys")
     for a in also:
         _schema_number(f"{where}.also", a)
-        for k, v in (("min", lo), ("max", hi)):
-            try:
-                SCHEMA[a].validate(a, v)
-            except ConfigError as exc:
-                raise ConfigError(f"{where}.also: {exc}") from None
-    return Parameter(name, start, lo, hi, scale, list(also))
+        for v in (lo, hi):
+            _in_schema(f"{where}.also", a, v)
+    return Parameter(name, start, lo, hi, scale, also)
 
 
-def _test(name: str, t: Mapping, params: dict, need_target: bool = True) -> TestSpec:
+def _test(name: str, t: Any, params: dict, need_target: bool = True) -> TestSpec:
     where = f"tests.{name}"
-    _check_keys(where, t, _TEST_KEYS)
-    if not need_target and "target" not in t:  # a sweep-only test: no band
+    if isinstance(t, Mapping) and not need_target and "target" not in t:  # a sweep-only test: no band
         t = {**t, "target": 1.0, "tolerance": 0.5}
-    scenario = t.get("scenario", name)
-    if not isinstance(scenario, str) or not scenario:
+    t = _table(where, t, TEST_FIELDS)
+    scenario = t["scenario"] if t["scenario"] is not None else name
+    if not scenario:
         raise ConfigError(f"{where}.scenario = {fmt_value(scenario)}: expected a scenario name or TOML path")
-    if "target" not in t:
-        raise ConfigError(f"{where}: missing 'target'")
-    target = _num(f"{where}.target", t["target"])
-    if target <= 0:
-        raise ConfigError(f"{where}.target = {fmt_value(target)}: must be > 0 (a peak stress or force magnitude)")
-    has_band = "low" in t or "high" in t
-    if "tolerance" in t:
-        tol = _num(f"{where}.tolerance", t["tolerance"])
-        if not 0 < tol < 1:
-            raise ConfigError(f"{where}.tolerance = {fmt_value(tol)}: must be a fraction in (0, 1)")
-        low, high = target * (1 - tol), target * (1 + tol)
+    _require(where, t, ("target",))
+    target, tol, low, high = t["target"], t["tolerance"], t["low"], t["high"]
+    has_band = low is not None or high is not None
+    if tol is not None:
         if has_band:
             raise ConfigError(f"{where}: give either 'tolerance' or 'low'/'high', not both")
+        low, high = target * (1 - tol), target * (1 + tol)
     elif has_band:
-        if "low" not in t or "high" not in t:
+        if low is None or high is None:
             raise ConfigError(f"{where}: a band needs both 'low' and 'high'")
-        low, high = _num(f"{where}.low", t["low"]), _num(f"{where}.high", t["high"])
-        if not 0 < low < target < high:
+        if not low < target < high:
             raise ConfigError(f"{where}: inconsistent band: need 0 < low < target < high, got "
                               f"low = {fmt_value(low)}, target = {fmt_value(target)}, high = {fmt_value(high)}")
     else:
         raise ConfigError(f"{where}: missing 'tolerance' (or 'low' and 'high')")
-    quantity = t.get("quantity", DEFAULT_QUANTITY.get(scenario, "peak_stress"))
-    if quantity not in QUANTITIES:
-        raise ConfigError(f"{where}.quantity = {fmt_value(quantity)}: expected one of {', '.join(QUANTITIES)}")
-    vary = t.get("vary", "")
-    if not isinstance(vary, str):
-        raise ConfigError(f"{where}.vary = {fmt_value(vary)}: expected one parameter name (a string)")
+    quantity = t["quantity"] if t["quantity"] is not None else DEFAULT_QUANTITY.get(scenario, "peak_stress")
+    vary = t["vary"]
     if vary and vary not in params:
         raise ConfigError(f"{where}.vary = {fmt_value(vary)}: not one of the [parameters] "
                           f"({', '.join(params) or 'none'})")
-    max_change = _num(f"{where}.max_change", t.get("max_change", 0.0), nonneg=True)
-    overrides = _overrides(f"{where}.overrides", t.get("overrides", []))
-    return TestSpec(name, scenario, target, low, high, quantity, vary, max_change, overrides)
+    overrides = _overrides(f"{where}.overrides", t["overrides"])
+    return TestSpec(name, scenario, target, low, high, quantity, vary, t["max_change"], overrides)
 
 
 def _load(source: Any) -> tuple[dict, str]:
@@ -320,49 +364,37 @@ def _load(source: Any) -> tuple[dict, str]:
         raise ConfigError(f"calibration config '{source}': not valid TOML: {exc}") from None
 
 
+_TOP = {"calibration": F(_STRUCTURED, {}), "parameters": F(_STRUCTURED, {}),
+        "tests": F(_STRUCTURED, {}), "sweep": F(_STRUCTURED, None)}
+
+
 def load_spec(source: Any, *, budget: int | None = None, need_targets: bool = True) -> CalibrationSpec:
     """Parse and validate a calibration (or sweep) config; every run's nldem config is resolved
     once here, so any bad key or value is a :class:`ConfigError` before a simulation starts."""
     data, src = _load(source)
-    _check_keys("<top>", data, {"calibration", "parameters", "tests", "sweep"})
-    cal = _check_keys("calibration", data.get("calibration", {}), _CAL_KEYS)
-    method = cal.get("method", "staged")
-    if method not in METHODS:
-        raise ConfigError(f"calibration.method = {fmt_value(method)}: expected one of {', '.join(METHODS)}")
-    surface = cal.get("surface", "")
-    if not isinstance(surface, str):
-        raise ConfigError(f"calibration.surface = {fmt_value(surface)}: expected a yield surface name")
-    spec = CalibrationSpec(
-        parameters={}, tests={}, method=method, surface=surface,
-        budget=_int("calibration.budget", cal.get("budget", 40), 1),
-        cycles=_int("calibration.cycles", cal.get("cycles", 4), 1),
-        aim=_num("calibration.aim", cal.get("aim", 0.5), positive=True),
-        probes=_int("calibration.probes", cal.get("probes", 0), 0),
-        xtol=_num("calibration.xtol", cal.get("xtol", 1e-3), positive=True),
-        fd_step=_num("calibration.fd_step", cal.get("fd_step", 0.05), positive=True),
-        stage_budget=_int("calibration.stage_budget", cal.get("stage_budget", 10), 0),
-        base=_overrides("calibration.base", cal.get("base", [])), source=src)
-    if spec.aim > 1:
-        raise ConfigError(f"calibration.aim = {fmt_value(spec.aim)}: must be in (0, 1]")
+    data = _table("<top>", data, _TOP)
+    cal = _table("calibration", data["calibration"], CAL_FIELDS)
+    cal["base"] = _overrides("calibration.base", cal["base"])
     if budget is not None:
-        spec.budget = _int("--budget", budget, 1)
-    pars = data.get("parameters", {})
+        cal["budget"] = CAL_FIELDS["budget"].validate("--budget", budget)
+    spec = CalibrationSpec(parameters={}, tests={}, source=src, **cal)
+    pars = data["parameters"]
     if not isinstance(pars, Mapping):
         raise ConfigError(f"parameters = {fmt_value(pars)}: expected tables [parameters.\"KEY\"]")
     for name, t in pars.items():
         spec.parameters[name] = _parameter(name, t)
-    tests = data.get("tests", {})
+    tests = data["tests"]
     if not isinstance(tests, Mapping):
         raise ConfigError(f"tests = {fmt_value(tests)}: expected tables [tests.NAME]")
-    sweep = data.get("sweep")
+    sweep = data["sweep"]
     if sweep is not None:
-        sweep = _check_keys("sweep", sweep, _SWEEP_KEYS)
-        if "scenario" in sweep:  # a stand-alone sweep: one test named after its scenario
+        sweep = _table("sweep", sweep, SWEEP_FIELDS)
+        if sweep["scenario"] is not None:  # a stand-alone sweep: one test named after its scenario
             sc = sweep["scenario"]
             tests = dict(tests)
             tests.setdefault(sc, {"scenario": sc, "target": 1.0, "tolerance": 0.5,
-                                  "quantity": sweep.get("quantity", DEFAULT_QUANTITY.get(sc, "peak_stress")),
-                                  "overrides": sweep.get("overrides", [])})
+                                  "quantity": sweep["quantity"] or DEFAULT_QUANTITY.get(sc, "peak_stress"),
+                                  "overrides": sweep["overrides"]})
     for name, t in tests.items():
         spec.tests[name] = _test(name, t, spec.parameters, need_targets)
     if need_targets:
@@ -402,8 +434,25 @@ def load_spec(source: Any, *, budget: int | None = None, need_targets: bool = Tr
     return spec
 
 
+def _sweep_values(where: str, v: Any) -> list[float]:
+    """One parameter's sweep values: a non-empty list of numbers or {min, max, num, scale}."""
+    if isinstance(v, Mapping):
+        t = _table(where, v, RANGE_FIELDS)
+        _require(where, t, ("min", "max"))
+        import numpy as np
+
+        if t["scale"] == "log":
+            if t["min"] <= 0 or t["max"] <= 0:
+                raise ConfigError(f"{where}: a log scale needs min, max > 0")
+            return [float(x) for x in np.geomspace(t["min"], t["max"], t["num"])]
+        return [float(x) for x in np.linspace(t["min"], t["max"], t["num"])]
+    if isinstance(v, list) and v:
+        return F(FloatList(), None).validate(where, v)
+    raise ConfigError(f"{where} = {fmt_value(v)}: expected a non-empty list of numbers")
+
+
 def _sweep(t: Mapping, spec: CalibrationSpec) -> SweepSpec:
-    values = t.get("values")
+    values = t["values"]
     if not isinstance(values, Mapping) or not values:
         raise ConfigError("sweep.values: expected a table of parameter = [values] "
                           "(or {min, max, num, scale})")
@@ -411,42 +460,22 @@ def _sweep(t: Mapping, spec: CalibrationSpec) -> SweepSpec:
     for name, v in values.items():
         where = f"sweep.values.{name}"
         _schema_number(where, name)
-        if isinstance(v, Mapping):
-            _check_keys(where, v, {"min", "max", "num", "scale"})
-            lo, hi = _num(f"{where}.min", v.get("min")), _num(f"{where}.max", v.get("max"))
-            num = _int(f"{where}.num", v.get("num", 5), 1)
-            scale = v.get("scale", "linear")
-            import numpy as np
-
-            if scale == "log":
-                if lo <= 0 or hi <= 0:
-                    raise ConfigError(f"{where}: a log scale needs min, max > 0")
-                vals = list(np.geomspace(lo, hi, num))
-            elif scale == "linear":
-                vals = list(np.linspace(lo, hi, num))
-            else:
-                raise ConfigError(f"{where}.scale = {fmt_value(scale)}: expected \"log\" or \"linear\"")
-        elif isinstance(v, list) and v:
-            vals = [_num(f"{where}[{i}]", x) for i, x in enumerate(v)]
-        else:
-            raise ConfigError(f"{where} = {fmt_value(v)}: expected a non-empty list of numbers")
-        for x in vals:
-            SCHEMA[name].validate(name, float(x))
-        out[name] = [float(x) for x in vals]
-    mode = t.get("mode", "grid")
-    if mode not in ("grid", "zip"):
-        raise ConfigError(f"sweep.mode = {fmt_value(mode)}: expected \"grid\" or \"zip\"")
+        out[name] = _sweep_values(where, v)
+        for x in out[name]:
+            _in_schema(where, name, x)
+    mode = t["mode"]
     if mode == "zip" and len({len(v) for v in out.values()}) > 1:
         raise ConfigError("sweep.mode = \"zip\": every value list must have the same length")
-    tests = t.get("tests", [t["scenario"]] if "scenario" in t else list(spec.tests))
-    if isinstance(tests, str):
-        tests = [tests]
+    tests = t["tests"]
+    if tests is None:
+        tests = [t["scenario"]] if t["scenario"] is not None else list(spec.tests)
+    tests = _names("sweep.tests", tests, "test names")
     for name in tests:
         if name not in spec.tests:
             raise ConfigError(f"sweep.tests: unknown test '{name}' (have {', '.join(spec.tests) or 'none'})")
     if not tests:
         raise ConfigError("sweep: no tests to run (add [tests.NAME] or sweep.scenario)")
-    plot_x = t.get("plot_x", next(iter(out)))
+    plot_x = t["plot_x"] if t["plot_x"] is not None else next(iter(out))
     if plot_x not in out:
         raise ConfigError(f"sweep.plot_x = {fmt_value(plot_x)}: not one of sweep.values")
-    return SweepSpec(out, mode, list(tests), plot_x)
+    return SweepSpec(out, mode, tests, plot_x)
