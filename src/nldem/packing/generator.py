@@ -319,6 +319,169 @@ class _Relax:
         return "budget"
 
 
+class _BaseRadii:
+    """Normalised base radii of a packing: ``bn`` (largest first, RSA order) in units of the length
+    scale ``L`` (the mean of the scaled base radii, in m); ``absolute``: the radii are the user's
+    own (r_min / r_max / table), to be reached at scale s = 1, not a free scale."""
+
+    def __init__(self, bn, L, absolute):
+        self.bn, self.L, self.absolute = bn, L, absolute
+
+
+def _resolve_radii(shape, count, rng, distribution, radius_ratio, r_min, r_max, table):
+    """Stage 1: draw the base radii and fix the length scale.
+
+    Absolute radii must fit the shape (solid fraction <= 0.70, 2 r_max below its smallest
+    extent); free radii are scaled to solid fraction PHI_GUESS and must not span the shape."""
+    b, absolute = _sample_radii(rng, count, distribution, float(radius_ratio), r_min, r_max, table)
+    vol_b = 4.0 / 3.0 * math.pi * float(np.sum(b ** 3))
+    lo, hi = shape.bounds
+    if absolute:
+        phi_req = vol_b / shape.volume
+        if phi_req > 0.70:
+            raise PackingError(f"count={count} cannot fit: these radii need solid fraction {phi_req:.3f} "
+                               f"of shape {shape.name!r} (at most ~0.65 is possible)")
+        rmax_abs = float(b.max())
+        if 2.0 * rmax_abs >= float(np.min(hi - lo)):
+            raise PackingError(f"r_max={rmax_abs} is too large for shape {shape.name!r}")
+        L = float(np.mean(b))
+    else:
+        scale = (PHI_GUESS * shape.volume / vol_b) ** (1.0 / 3.0)
+        b = b * scale
+        L = float(np.mean(b))
+        if 2.0 * float(b.max()) >= float(np.min(hi - lo)) / 2.0:
+            raise PackingError(f"count={count} is too small for shape {shape.name!r}: spheres would span the shape")
+    bn = np.sort(b / L)[::-1].copy()
+    return _BaseRadii(bn, L, absolute)
+
+
+def _insert(shape, walls, radii, rng):
+    """Stage 2: random sequential addition at solid fraction PHI_INSERT (no overlaps), with a
+    fall-back for spheres that find no free place, then a deterministic spatial ordering (memory
+    locality). Returns (x, bn, s): normalised centres, base radii in the same order, radius scale."""
+    bn, L = radii.bn, radii.L
+    count = len(bn)
+    lo, hi = shape.bounds
+    lo_n, hi_n = lo / L, hi / L
+    phi_b = 4.0 / 3.0 * math.pi * float(np.sum(bn ** 3)) / (shape.volume / L ** 3)
+    s = min(1.0, (PHI_INSERT / phi_b) ** (1.0 / 3.0))
+    r0 = bn * s
+    x = np.zeros((count, 3))
+    placed, tries = 0, 0
+    cell = 2.0 * float(r0.max())
+    while placed < count and tries < 200 * count:
+        m = max(4 * (count - placed), 1024)
+        pts = lo_n + rng.random((m, 3)) * (hi_n - lo_n)
+        d = walls.sdf(pts)
+        placed, used = K.rsa_insert(pts, d, r0, x, placed, lo_n, hi_n, cell)
+        tries += m
+    if placed < count:  # fall back: remaining spheres anywhere inside, overlaps resolved below
+        while placed < count:
+            pts = lo_n + rng.random((4 * (count - placed) + 64, 3)) * (hi_n - lo_n)
+            ok = pts[walls.sdf(pts) < -r0[placed:].max()]
+            k = min(len(ok), count - placed)
+            x[placed:placed + k] = ok[:k]
+            placed += k
+    ce = 2.0 * float(bn.max())
+    key = np.floor((x - lo_n) / ce).astype(np.int64)
+    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
+    return np.ascontiguousarray(x[order]), np.ascontiguousarray(bn[order]), s
+
+
+def _compress(st, absolute, target_overlap, compress_rate, max_steps, finish_steps, verbose):
+    """Stage 3: compression against the hard walls. Free radii: the barostat to a mean relative
+    overlap target_overlap; absolute radii: growth / minimisation cycles to s = 1 (forced to full
+    size and minimised if the step budget ran out first). Returns True when jammed."""
+    if absolute:
+        jammed = st.grow_to_size(target_overlap, 1.0, max_steps)
+        if st.s < 1.0:  # step budget ran out before full size: go to full size now
+            st.s = 1.0
+            st.minimise(target_overlap, st.step + 2 * finish_steps)
+        return jammed
+    res = st.compress(float(compress_rate), target_overlap, max_steps)
+    if verbose:
+        print(f"compress step {st.step} s {st.s:.5f} P {st.P:.5f} maxov {st.ov_max.max():.4f} {res}")
+    return res == "converged" or abs(st.P / target_overlap - 1.0) < 0.3
+
+
+def _finish(st, shape, L, absolute, target_overlap, finish_steps, finish_grow):
+    """Stage 4: inflate floaters (< 4 neighbours within the bond gap 0.1 r_mean; free radii only,
+    up to the largest base radius), pin the end-face layers, then minimise at fixed radii.
+    Returns the number of spheres that were floaters at some point."""
+    faces = [(np.asarray(nrm, dtype=np.float64), float(c) / L) for nrm, c in shape.faces]
+    gap_bond = 2 * 0.05 * float(np.mean(st.bn)) * st.s
+    cap = float(st.bn.max())
+    n_inflated = st.finish(faces, gap_bond, finish_steps, 2.0 * target_overlap, bmax=cap,
+                           grow=1.0 if absolute else finish_grow)
+    st.minimise(target_overlap, st.step + finish_steps)
+    return n_inflated
+
+
+def _cap_overlaps(st, shape, absolute, max_overlap):
+    """Stage 5: the largest overlap at the final radii. Free radii: spheres of pairs overlapping
+    more than 0.95 max_overlap shrink just enough (`shrink_overlapping`); absolute radii: an
+    overlap above max_overlap is a PackingError (the count does not fit). The pinned face layers
+    are then re-seated on their faces. Returns (bn, n_shrunk)."""
+    x, s, bn = st.x, st.s, st.bn
+    r = bn * s
+    st0, nb0 = neighbour_list(x, r, 0.0, half=False)
+    K.pair_forces(x, r, st0, nb0, st.f, st.ov_max, st.ov_sum, st.n_cont)
+    mo = float(st.ov_max.max())
+    n_shrunk = 0
+    if not absolute:
+        if mo > 0.95 * max_overlap:
+            bn_new = shrink_overlapping(x, bn * s, 0.95 * max_overlap) / s
+            n_shrunk = int(np.sum(bn_new < bn))
+            bn = bn_new
+    elif mo > max_overlap:
+        raise PackingError(f"count={len(bn)} cannot fit shape {shape.name!r} with these radii: the largest "
+                           f"overlap stays at {mo:.3%} of r (> max_overlap={max_overlap})")
+    for idx, nrm, c in st.pins:
+        st.pin(idx, nrm, c, bn * s)
+    return bn, n_shrunk
+
+
+def _contain(shape, walls, x, rn, L):
+    """Stage 6: exact boundary containment (sdf(x) <= -r in m): re-project the few spheres that
+    the finite-difference gradient left a hair outside, aiming 1e-6 r inside (x, normalised, is
+    updated in place). Returns the centres in m."""
+    x_out = x * L
+    r_out = rn * L
+    for _ in range(5):
+        bad = np.nonzero(shape.sdf(x_out) + r_out > 0.0)[0]
+        if len(bad) == 0:
+            break
+        walls.project(x, np.zeros_like(x), rn * (1.0 + 1e-6), bad)
+        x_out = x * L
+    return x_out
+
+
+def _params(count, seed, radius_ratio, distribution, table, r_min, r_max, max_overlap, target_overlap,
+            max_steps, finish_steps, finish_grow, compress_rate):
+    """The packing's parameters as plain JSON values (Packing.params)."""
+    return {
+        "count": count, "seed": int(seed), "radius_ratio": float(radius_ratio), "distribution": distribution,
+        "table": None if table is None else [[float(a), float(c)] for a, c in table],
+        "r_min": None if r_min is None else float(r_min), "r_max": None if r_max is None else float(r_max),
+        "max_overlap": float(max_overlap), "target_overlap": float(target_overlap), "max_steps": int(max_steps),
+        "finish_steps": int(finish_steps), "finish_grow": float(finish_grow),
+        "compress_rate": float(compress_rate),
+    }
+
+
+def _report(shape, x_out, r_out, st, jammed, n_inflated, n_shrunk, elapsed):
+    """Stage 7: quality_report(...) plus the run's steps, timings and the radii actually used."""
+    from .quality import quality_report
+
+    rep = quality_report(x_out, r_out, shape)
+    rep.update({"steps": int(st.step), "inflated_floaters": n_inflated, "jammed": bool(jammed),
+                "shrunk_for_overlap": n_shrunk,
+                "neighbour_rebuilds": int(st.n_rebuild), "time_s": round(elapsed, 3),
+                "final_mean_overlap_rel": float(st.P), "r_min_used": float(r_out.min()),
+                "r_max_used": float(r_out.max()), "r_mean_used": float(r_out.mean())})
+    return rep
+
+
 def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=None, r_min=None,
          r_max=None, *, max_overlap=0.01, target_overlap=0.0025, max_steps=None, finish_steps=1000,
          finish_grow=1.01, compress_rate=2e-4, verbose=False):
@@ -339,129 +502,30 @@ def pack(shape, count, seed=0, radius_ratio=2.0, distribution="uniform", table=N
     end-face layers are pinned tangent to the flat faces) and up to finish_steps of final FIRE.
     In absolute-radius mode nothing is inflated. The report holds quality_report(...) plus steps,
     timings and the radii actually used.
+
+    Stages: `_resolve_radii`, `_insert`, `_compress`, `_finish`, `_cap_overlaps`, `_contain`,
+    `_report` (see the module docstring for the method).
     """
     from .packing import Packing
-    from .quality import quality_report
 
     t0 = time.perf_counter()
     _check_inputs(shape, count, seed, radius_ratio, distribution, table, r_min, r_max, max_overlap)
     count = int(count)
-    rng = np.random.default_rng(int(seed))
-    b, absolute = _sample_radii(rng, count, distribution, float(radius_ratio), r_min, r_max, table)
-    vol_b = 4.0 / 3.0 * math.pi * float(np.sum(b ** 3))
-    lo, hi = shape.bounds
-    if absolute:
-        phi_req = vol_b / shape.volume
-        if phi_req > 0.70:
-            raise PackingError(f"count={count} cannot fit: these radii need solid fraction {phi_req:.3f} "
-                               f"of shape {shape.name!r} (at most ~0.65 is possible)")
-        rmax_abs = float(b.max())
-        if 2.0 * rmax_abs >= float(np.min(hi - lo)):
-            raise PackingError(f"r_max={rmax_abs} is too large for shape {shape.name!r}")
-        L = float(np.mean(b))
-        s_target = 1.0
-    else:
-        scale = (PHI_GUESS * shape.volume / vol_b) ** (1.0 / 3.0)
-        b = b * scale
-        L = float(np.mean(b))
-        if 2.0 * float(b.max()) >= float(np.min(hi - lo)) / 2.0:
-            raise PackingError(f"count={count} is too small for shape {shape.name!r}: spheres would span the shape")
-    bn = np.sort(b / L)[::-1].copy()  # normalised base radii, largest first (RSA order)
-    walls = _Walls(shape, L)
-    lo_n, hi_n = lo / L, hi / L
-
-    # 1. random sequential addition at low density
-    phi_b = 4.0 / 3.0 * math.pi * float(np.sum(bn ** 3)) / (shape.volume / L ** 3)
-    s = min(1.0, (PHI_INSERT / phi_b) ** (1.0 / 3.0))
-    r0 = bn * s
-    x = np.zeros((count, 3))
-    placed, tries = 0, 0
-    cell = 2.0 * float(r0.max())
-    while placed < count and tries < 200 * count:
-        m = max(4 * (count - placed), 1024)
-        pts = lo_n + rng.random((m, 3)) * (hi_n - lo_n)
-        d = walls.sdf(pts)
-        placed, used = K.rsa_insert(pts, d, r0, x, placed, lo_n, hi_n, cell)
-        tries += m
-    if placed < count:  # fall back: remaining spheres anywhere inside, overlaps resolved below
-        while placed < count:
-            pts = lo_n + rng.random((4 * (count - placed) + 64, 3)) * (hi_n - lo_n)
-            ok = pts[walls.sdf(pts) < -r0[placed:].max()]
-            k = min(len(ok), count - placed)
-            x[placed:placed + k] = ok[:k]
-            placed += k
-    # spatial ordering for memory locality (deterministic)
-    ce = 2.0 * float(bn.max())
-    key = np.floor((x - lo_n) / ce).astype(np.int64)
-    order = np.lexsort((key[:, 2], key[:, 1], key[:, 0]))
-    x = np.ascontiguousarray(x[order])
-    bn = np.ascontiguousarray(bn[order])
-
-    # 2. compression, hard walls: barostat (free radii) or growth / minimisation cycles (absolute)
-    st = _Relax(x, bn, s, walls, skin=0.4)
-    st.verbose = verbose
     if max_steps is None:
         max_steps = 8000
-    if absolute:
-        jammed = st.grow_to_size(target_overlap, s_target, max_steps)
-    else:
-        res = st.compress(float(compress_rate), target_overlap, max_steps)
-        jammed = res == "converged" or abs(st.P / target_overlap - 1.0) < 0.3
-        if verbose:
-            print(f"compress step {st.step} s {st.s:.5f} P {st.P:.5f} maxov {st.ov_max.max():.4f} {res}")
-    if absolute and st.s < s_target:  # step budget ran out before full size: go to full size now
-        st.s = s_target
-        st.minimise(target_overlap, st.step + 2 * finish_steps)
-    # 3. finishing: inflate floaters (< 4 neighbours within the bond gap), pin face layers
-    faces = [(np.asarray(nrm, dtype=np.float64), float(c) / L) for nrm, c in shape.faces]
-    gap_bond = 2 * 0.05 * float(np.mean(st.bn)) * st.s
-    cap = float(st.bn.max())
-    n_inflated = st.finish(faces, gap_bond, finish_steps, 2.0 * target_overlap, bmax=cap,
-                           grow=1.0 if absolute else finish_grow)
-    st.minimise(target_overlap, st.step + finish_steps)
-    x, s, step, n_rebuild, P = st.x, st.s, st.step, st.n_rebuild, st.P
-    bn = st.bn
-    f, ov_max, ov_sum, n_cont = st.f, st.ov_max, st.ov_sum, st.n_cont
-
-    # final statistics at the current radii
-    r = bn * s
-    st0, nb0 = neighbour_list(x, r, 0.0, half=False)
-    K.pair_forces(x, r, st0, nb0, f, ov_max, ov_sum, n_cont)
-    mo = float(ov_max.max())
-    n_shrunk = 0
-    if not absolute:
-        if mo > 0.95 * max_overlap:
-            bn_new = shrink_overlapping(x, bn * s, 0.95 * max_overlap) / s
-            n_shrunk = int(np.sum(bn_new < bn))
-            bn = bn_new
-    elif mo > max_overlap:
-        raise PackingError(f"count={count} cannot fit shape {shape.name!r} with these radii: the largest "
-                           f"overlap stays at {mo:.3%} of r (> max_overlap={max_overlap})")
-    for idx, nrm, c in st.pins:  # re-seat the pinned face layers exactly on the faces after the shrink
-        st.pin(idx, nrm, c, bn * s)
-    x_out = x * L
-    r_out = bn * s * L
-    # exact boundary containment (sdf(x) <= -r): re-project the few spheres that the finite-difference
-    # gradient left a hair outside, aiming 1e-6 r inside
-    for _ in range(5):
-        bad = np.nonzero(shape.sdf(x_out) + r_out > 0.0)[0]
-        if len(bad) == 0:
-            break
-        walls.project(x, np.zeros_like(x), bn * s * (1.0 + 1e-6), bad)
-        x_out = x * L
-    elapsed = time.perf_counter() - t0
-    params = {
-        "count": count, "seed": int(seed), "radius_ratio": float(radius_ratio), "distribution": distribution,
-        "table": None if table is None else [[float(a), float(c)] for a, c in table],
-        "r_min": None if r_min is None else float(r_min), "r_max": None if r_max is None else float(r_max),
-        "max_overlap": float(max_overlap), "target_overlap": float(target_overlap), "max_steps": int(max_steps),
-        "finish_steps": int(finish_steps), "finish_grow": float(finish_grow),
-        "compress_rate": float(compress_rate),
-    }
-    rep = quality_report(x_out, r_out, shape)
-    rep.update({"steps": int(step), "inflated_floaters": n_inflated, "jammed": bool(jammed),
-                "shrunk_for_overlap": n_shrunk,
-                "neighbour_rebuilds": int(n_rebuild), "time_s": round(elapsed, 3),
-                "final_mean_overlap_rel": float(P), "r_min_used": float(r_out.min()),
-                "r_max_used": float(r_out.max()), "r_mean_used": float(r_out.mean())})
+    rng = np.random.default_rng(int(seed))
+    radii = _resolve_radii(shape, count, rng, distribution, radius_ratio, r_min, r_max, table)
+    walls = _Walls(shape, radii.L)
+    x, bn, s = _insert(shape, walls, radii, rng)
+    st = _Relax(x, bn, s, walls, skin=0.4)
+    st.verbose = verbose
+    jammed = _compress(st, radii.absolute, target_overlap, compress_rate, max_steps, finish_steps, verbose)
+    n_inflated = _finish(st, shape, radii.L, radii.absolute, target_overlap, finish_steps, finish_grow)
+    bn, n_shrunk = _cap_overlaps(st, shape, radii.absolute, max_overlap)
+    rn = bn * st.s
+    x_out = _contain(shape, walls, st.x, rn, radii.L)
+    r_out = rn * radii.L
+    rep = _report(shape, x_out, r_out, st, jammed, n_inflated, n_shrunk, time.perf_counter() - t0)
+    params = _params(count, seed, radius_ratio, distribution, table, r_min, r_max, max_overlap,
+                     target_overlap, max_steps, finish_steps, finish_grow, compress_rate)
     return Packing(x_out, r_out, shape, int(seed), params, rep)
