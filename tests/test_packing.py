@@ -65,8 +65,48 @@ def test_cylinder_quality(cyl):
     assert rep["surface_fraction"] > 0.4
     assert rep["mean_bonds"] >= 6.5  # 9 is not reached at tol_rel 0.05 (see docstring)
     assert rep["tol_rel_for_mean_bonds_9"] is not None
-    again = quality_report(x, r, shape)
-    assert again["mean_bonds"] == pytest.approx(rep["mean_bonds"])
+
+
+def test_quality_report_agrees_with_an_independent_computation(cyl):
+    """The report's measures recomputed here without nldem: container volume by hand, pairs by
+    scipy's cKDTree (not nldem.neighbors / bonds.pairs), moments of the normals by numpy."""
+    from scipy.spatial import cKDTree
+
+    x, r, rep = cyl.x, cyl.r, cyl.report
+    vol = math.pi * 0.025 ** 2 * 0.1  # the Ø50 × 100 mm cylinder
+    assert rep["solid_fraction"] == pytest.approx(np.sum(4.0 / 3.0 * math.pi * r ** 3) / vol, rel=1e-12)
+    assert 0.55 < rep["solid_fraction"] < 0.66  # a random dense packing (random close ~0.64)
+    # every pair with gap <= 2 tol (tol = 0.05 r_mean): bonds and overlaps
+    tol = 0.05 * r.mean()
+    pairs = cKDTree(x).query_pairs(2 * r.max() + 2 * tol, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    gap = np.linalg.norm(x[i] - x[j], axis=1) - r[i] - r[j]
+    bonded = gap <= 2 * tol
+    i, j, gap = i[bonded], j[bonded], gap[bonded]
+    z = np.bincount(i, minlength=len(r)) + np.bincount(j, minlength=len(r))
+    assert rep["mean_bonds"] == pytest.approx(2 * len(i) / len(r), rel=1e-12)
+    assert rep["floater_fraction"] == pytest.approx(np.mean(z < 4), abs=1e-12)
+    overlap = np.max(np.maximum(-gap, 0) / np.minimum(r[i], r[j]))
+    assert rep["max_overlap_rel"] == pytest.approx(overlap, rel=1e-9, abs=1e-15)
+    n = (x[j] - x[i]) / np.linalg.norm(x[j] - x[i], axis=1)[:, None]
+    dev = n.T @ n / len(n) - np.eye(3) / 3
+    assert rep["fabric_anisotropy"] == pytest.approx(math.sqrt(1.5) * np.sqrt(np.sum(dev ** 2)), rel=1e-9)
+    # containment: distance to the mantle and to the end faces (the cylinder spans |z| <= 0.05)
+    rho = np.hypot(x[:, 0], x[:, 1])
+    worst = np.max(np.maximum(rho + r - 0.025, np.abs(x[:, 2]) + r - 0.05) / r)
+    assert rep["boundary_violation_rel"] == pytest.approx(worst, abs=1e-9)
+    assert worst <= 0.0
+
+
+def test_quality_report_hand_computed():
+    # unit spheres: 0-1 overlap by 0.02, 0-2 a gap of 0.05 (<= 2 tol = 0.1: a bond), 3 alone
+    x = np.array([[0.0, 0, 0], [1.98, 0, 0], [0, 0, 2.05], [10.0, 0, 0]])
+    rep = quality_report(x, np.ones(4))
+    assert rep["mean_bonds"] == pytest.approx(2 * 2 / 4)
+    assert rep["max_overlap_rel"] == pytest.approx(0.02)
+    assert rep["floater_fraction"] == 1.0 and rep["solid_fraction"] is None
+    # normals along x and z: F = diag(1/2, 0, 1/2), sqrt(3/2) |F - I/3| = sqrt(3/2) sqrt(1/6) = 1/2
+    assert rep["fabric_anisotropy"] == pytest.approx(0.5)
 
 
 def test_box_quality():
