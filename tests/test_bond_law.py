@@ -120,8 +120,9 @@ def test_newtons_third_law_and_angular_momentum(torque):
 
 
 def test_modified_energy_of_symplectic_euler_is_conserved():
-    """Undamped two-sphere oscillation at the default time step (0.2·√(m*/k)): the energy that
-    symplectic Euler conserves exactly (its shadow Hamiltonian) stays within 1e-6 over a period."""
+    """Undamped two-sphere oscillation at Δt = 0.2·√(m*/k) (the config default is
+    solver.safety_factor = 0.7 of √(m*/k)): the energy that symplectic Euler conserves exactly
+    (its shadow Hamiltonian) stays within 1e-6 over a period."""
     s = rig()
     m = s.p.m[0]
     mstar = m / 2
