@@ -25,7 +25,11 @@ def test_ucs_runs_to_failure_and_writes_every_output(ucs):
     out, s = ucs
     assert s["complete"] and s["stopped_by"] in ("drop", "after_peak")
     assert s["broken_bonds"] > 0.1 * s["bonds"]
-    assert 20e6 < s["peak_stress"] < 150e6
+    # measured with run("ucs", ["specimen.count=1500", "loading.velocity=0.2", *FAST,
+    # "specimen.seed=N"]) on commit 7e04b6f (2026-12-15): seed 0 (the default, this test) 73.7 MPa;
+    # seeds 1, 2: 71.3, 69.5 MPa (-3%, -6%). A ±10% band about the seed-0 value holds all three.
+    # (The full-size 12,000-sphere value at 0.05 m/s is 63 MPa, benchmarks/SCENARIOS.md.)
+    assert s["peak_stress"] == pytest.approx(73.7e6, rel=0.10)
     for name in ("summary.json", "history.csv", "config.toml", "ucs.png", "ucs_damage.png",
                  "ucs_particles.pvd", "ucs_bonds.pvd", "break_events.npz"):
         assert (out / name).is_file(), name
@@ -56,11 +60,18 @@ def test_ucs_apparent_modulus_agrees_with_the_elastic_scenario(ucs, tmp_path):
     assert s["young_modulus"] == pytest.approx(e["young_modulus_plate_strain"], rel=0.05)
 
 
-@pytest.mark.parametrize("name, key", [("bts", "peak_stress"), ("shear", "peak_force")])
-def test_bts_and_shear_run_to_failure(tmp_path, name, key):
+# Peaks measured at this size (seed 0, the default packing seed; seeds 1 and 2 in brackets) with
+# run(name, [f"specimen.count={count}", "loading.velocity=0.4", *FAST, "specimen.seed=N"]) on
+# commit 7e04b6f (2026-12-15): BTS 1,500 spheres 5.93 MPa (6.36, 5.52: +7%, -7%); shear 3,000
+# spheres 182.9 kN (188.3, 191.8: +3%, +5%). Bands about the seed-0 value: ±15% (BTS) and ±10% (shear), which hold
+# all three seeds. (Full size: BTS 9,000 spheres 5.0 MPa, shear 161,000 spheres 128 kN.)
+@pytest.mark.parametrize("name, key, peak, rel", [("bts", "peak_stress", 5.93e6, 0.15),
+                                                   ("shear", "peak_force", 182.9e3, 0.10)])
+def test_bts_and_shear_run_to_failure(tmp_path, name, key, peak, rel):
     count = 1500 if name == "bts" else 3000
     s = run(name, [f"specimen.count={count}", "loading.velocity=0.4"] + FAST, out_dir=tmp_path, quiet=True)
-    assert s["complete"] and s["broken_bonds"] > 0 and s[key] > 0
+    assert s["complete"] and s["broken_bonds"] > 0
+    assert s[key] == pytest.approx(peak, rel=rel)
     assert s["stopped_by"] in ("drop", "after_peak")
     assert (tmp_path / f"{name}.png").is_file() and (tmp_path / f"{name}_damage.png").is_file()
 
