@@ -317,8 +317,22 @@ def test_real_engine_two_stage_calibration_on_local_cluster(tmp_path):
         close_client(client)
     assert 2 <= rep["runs_total"] <= 8 and rep["runs_new"] == rep["runs_total"]
     assert rep["converged"], rep["results"]
+    # Measured at this size (300 spheres, packing seed 0, 0.5 m/s; the same calibration run
+    # serially, calibrate(cfg, client=None), on commit 7e04b6f, 2026-12-15): UCS 89.5 MPa and
+    # BTS 5.85 MPa at the start σ_R = 5 MPa; UCS 109.9 MPa and BTS 7.19 MPa at 6.25 MPa. So the
+    # UCS stage finds its start inside 100 MPa ± 20% and moves nothing; the BTS stage finds
+    # 5.85 MPa below 9.5 MPa ± 30% (6.65–12.35): its root (σ_R ≈ 5 · 9.5 / 5.85 ≈ 8.1 MPa, the
+    # peak being proportional to σ_R) is more than max_change = 25% away, so the step is capped
+    # at exactly 1.25 × 5 MPa, where both tests are inside their bands. (Seed 1 has UCS 73 MPa at
+    # 5 MPa and ends at 8.5 MPa: at 300 spheres the seed-to-seed scatter is ~10%.)
+    runs = {(r["test"], round(r["params"]["failure.tensile_strength"])): r["value"] for r in rep["runs"]}
+    assert runs[("ucs", 5_000_000)] == pytest.approx(89.5e6, rel=0.10)
+    assert runs[("bts", 5_000_000)] == pytest.approx(5.85e6, rel=0.10)
     s = rep["parameters"]["failure.tensile_strength"]
-    assert 1e6 < s < 30e6
+    assert s == pytest.approx(5e6 * 1.25, rel=1e-9)
+    # both peaks scale with the strength (measured 1.228 and 1.229 for the ×1.25 step)
+    for test in ("ucs", "bts"):
+        assert runs[(test, round(s))] / runs[(test, 5_000_000)] == pytest.approx(1.25, rel=0.05)
     for run in rep["runs"]:
         assert (Path(run["run_dir"]) / "summary.json").is_file()
         assert (Path(run["run_dir"]) / "config.toml").is_file()
