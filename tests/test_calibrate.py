@@ -193,6 +193,38 @@ def test_bad_input_is_a_config_error_before_any_run(tmp_path, path, value, words
         assert w in str(exc.value)
 
 
+@pytest.mark.parametrize("path,value,message", [
+    (("calibration", "budget"), 0, "calibration.budget = 0: must be >= 1"),
+    (("calibration", "budget"), True, "calibration.budget = true: expected an integer, got bool"),
+    (("calibration", "aim"), 1.5, "calibration.aim = 1.5: must be in (0, 1]"),
+    (("calibration", "xtol"), float("nan"), "calibration.xtol = nan: must be a finite number"),
+    (("tests", "ucs", "target"), -5e6, "tests.ucs.target = -5000000.0: must be > 0 Pa or N"),
+    (("tests", "bts", "tolerance"), 1.0, "tests.bts.tolerance = 1.0: must be in (0, 1)"),
+    (("tests", "bts", "max_change"), -0.1, "tests.bts.max_change = -0.1: must be >= 0"),
+    (("tests", "ucs", "quantity"), "peak_stres",
+     'tests.ucs.quantity = "peak_stres": must be one of "peak_stress", "peak_force", "young_modulus", '
+     '"poisson_ratio", "peak_strain" (did you mean "peak_stress"?)'),
+    (("parameters", "failure.tensile_strength", "start"), "4e6",
+     'parameters.failure.tensile_strength.start = "4e6": expected a number, got str'),
+])
+def test_spec_values_are_checked_like_config_values(path, value, message):
+    """The calibration spec's values go through the config schema's Field.validate: the same
+    checks and the same message form ('KEY = VALUE: what') as an nldem config key."""
+    with pytest.raises(ConfigError) as exc:
+        load_spec(_bad(path, value))
+    assert str(exc.value) == message
+
+
+def test_spec_normalises_like_config():
+    spec = load_spec(_bad(("calibration", "budget"), 50.0))  # an integral float, as in the config
+    assert spec.budget == 50 and type(spec.budget) is int
+    spec = load_spec(_bad(("parameters", "contact.friction", "max"), 1))
+    assert type(spec.parameters["contact.friction"].max) is float
+    # a run's own config keys: the config's message, prefixed with the test
+    with pytest.raises(ConfigError, match=r"^tests.ucs: specimen.count = 5: must be >= 10$"):
+        load_spec(_bad(("calibration", "base"), ["specimen.count=5"]))
+
+
 def test_inconsistent_band_and_unknown_parameter(tmp_path):
     cfg = config()
     cfg["tests"]["bts"] = {"target": 7e6, "low": 8e6, "high": 9e6, "vary": "failure.tensile_strength"}
@@ -285,8 +317,22 @@ def test_real_engine_two_stage_calibration_on_local_cluster(tmp_path):
         close_client(client)
     assert 2 <= rep["runs_total"] <= 8 and rep["runs_new"] == rep["runs_total"]
     assert rep["converged"], rep["results"]
+    # Measured at this size (300 spheres, packing seed 0, 0.5 m/s; the same calibration run
+    # serially, calibrate(cfg, client=None), on commit 7e04b6f, 2026-12-15): UCS 89.5 MPa and
+    # BTS 5.85 MPa at the start σ_R = 5 MPa; UCS 109.9 MPa and BTS 7.19 MPa at 6.25 MPa. So the
+    # UCS stage finds its start inside 100 MPa ± 20% and moves nothing; the BTS stage finds
+    # 5.85 MPa below 9.5 MPa ± 30% (6.65–12.35): its root (σ_R ≈ 5 · 9.5 / 5.85 ≈ 8.1 MPa, the
+    # peak being proportional to σ_R) is more than max_change = 25% away, so the step is capped
+    # at exactly 1.25 × 5 MPa, where both tests are inside their bands. (Seed 1 has UCS 73 MPa at
+    # 5 MPa and ends at 8.5 MPa: at 300 spheres the seed-to-seed scatter is ~10%.)
+    runs = {(r["test"], round(r["params"]["failure.tensile_strength"])): r["value"] for r in rep["runs"]}
+    assert runs[("ucs", 5_000_000)] == pytest.approx(89.5e6, rel=0.10)
+    assert runs[("bts", 5_000_000)] == pytest.approx(5.85e6, rel=0.10)
     s = rep["parameters"]["failure.tensile_strength"]
-    assert 1e6 < s < 30e6
+    assert s == pytest.approx(5e6 * 1.25, rel=1e-9)
+    # both peaks scale with the strength (measured 1.228 and 1.229 for the ×1.25 step)
+    for test in ("ucs", "bts"):
+        assert runs[(test, round(s))] / runs[(test, 5_000_000)] == pytest.approx(1.25, rel=0.05)
     for run in rep["runs"]:
         assert (Path(run["run_dir"]) / "summary.json").is_file()
         assert (Path(run["run_dir"]) / "config.toml").is_file()
