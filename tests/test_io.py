@@ -16,7 +16,7 @@ from nldem.io.atomic import (
     atomic_write_text,
     prepare_output_dir,
 )
-from nldem.io.history import HistoryWriter, read_history
+from nldem.io.history import HistoryWriter, format_row, parse_row, parse_value, read_history
 from nldem.io.summary import read_summary, write_summary
 from nldem.io.vtk import VtkSeries
 
@@ -126,6 +126,21 @@ def test_history_writer(tmp_path):
         pass
     assert (tmp_path / "h2.csv").read_text() == "a\n"
     assert read_history(tmp_path / "h2.csv")["a"].size == 0
+
+
+def test_history_cells_parse_back_to_the_same_text():
+    vals = [10, np.int64(-3), True, 0.1, np.float64(1e-07), -1500000.0, 2.0, float("nan"),
+            float("inf"), -float("inf"), 5e-324, 1.7976931348623157e308]
+    line = format_row(vals)
+    assert line == "10,-3,1,0.1,1e-07,-1500000.0,2.0,nan,inf,-inf,5e-324,1.7976931348623157e+308"
+    back = parse_row(line, len(vals))
+    assert [type(v) for v in back[:3]] == [int, int, int] and back[0] == 10
+    assert all(type(v) is float for v in back[3:])
+    assert back[4] == 1e-07 and back[10] == 5e-324
+    assert format_row(back) == line  # read back and written again: the same bytes
+    assert parse_value("2.0") == 2.0 and type(parse_value("2.0")) is float
+    with pytest.raises(ValueError):
+        parse_row("1,2", 3)
 
 
 def test_summary(tmp_path):

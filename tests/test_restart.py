@@ -183,3 +183,68 @@ def test_a_bonded_particle_far_outside_the_box_is_an_instability():
     sim.p.x[7] = mon.hi + 1.0
     with pytest.raises(InstabilityError, match="particle 7 left the domain"):
         mon.check(sim)
+
+
+# --- history.csv across interruptions ------------------------------------------------------------
+
+def _stop_step(full_steps: int) -> int:
+    return 10 * (full_steps // 20)  # half way, on a history row (output.history_every = 10)
+
+
+@pytest.fixture(scope="module")
+def full_ucs(tmp_path_factory):
+    """An uninterrupted TINY_UCS run: (summary, bytes of its history.csv)."""
+    out = tmp_path_factory.mktemp("full") / "run"
+    s = run("ucs", TINY_UCS, out_dir=out, quiet=True)
+    return s, (out / "history.csv").read_bytes()
+
+
+def test_resumed_history_is_byte_identical_after_an_interruption(tmp_path, full_ucs):
+    # (a) the interruption writes a checkpoint at the stop (same path as SIGTERM/SIGINT)
+    full, full_csv = full_ucs
+    out = tmp_path / "part"
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, stop_after_steps=_stop_step(full["steps"]))
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    assert resumed["steps"] == full["steps"]
+    csv = (out / "history.csv").read_bytes()
+    assert csv.splitlines()[1].startswith(b"10,")  # integer columns stay integers
+    assert csv == full_csv
+
+
+def test_resumed_history_is_byte_identical_from_an_older_periodic_checkpoint(tmp_path, full_ucs,
+                                                                            monkeypatch):
+    # (b) killed without warning: only the last periodic checkpoint is left, older than the rows
+    # in history.csv; those rows are recomputed. The kill is simulated by keeping a copy of the
+    # periodic checkpoint written at step `keep`, putting it back after a later stop, and
+    # deleting the partial summary that a kill would not have written.
+    import shutil
+
+    import nldem.checkpoint as ck
+
+    full, full_csv = full_ucs
+    keep, stop = _stop_step(full["steps"]) // 2, _stop_step(full["steps"])
+    out = tmp_path / "killed"
+    save = ck.save_checkpoint
+
+    def save_and_copy(path, sim, *a, **k):
+        p = save(path, sim, *a, **k)
+        if sim.step_count == keep:
+            shutil.copy(p, out / "periodic.npz")
+        return p
+
+    monkeypatch.setattr(ck, "save_checkpoint", save_and_copy)
+    with pytest.raises(Interrupted):  # a checkpoint after every history row
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, checkpoint_every=1e-9, stop_after_steps=stop)
+    monkeypatch.undo()
+    rows_on_disk = len((out / "history.csv").read_bytes().splitlines()) - 1
+    assert rows_on_disk == stop // 10 > keep // 10
+    os.replace(out / "periodic.npz", out / "checkpoint.npz")
+    (out / "summary.json").unlink()
+    meta, _ = load_checkpoint(out / "checkpoint.npz")
+    assert meta["step"] == keep
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    assert resumed["steps"] == full["steps"]
+    assert resumed["steps_this_run"] == full["steps"] - keep
+    assert (out / "history.csv").read_bytes() == full_csv
+

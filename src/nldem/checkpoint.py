@@ -4,8 +4,11 @@ Contents: every particle and bond array (positions, velocities, spin, stress ten
 step, spring and moment histories, intact flags…), the wall positions, velocities, displacements
 and contact histories, the unbonded-contact Verlet list with its histories, the step count, time
 and work, the break-event log, the scenario's own state (peak tracking…) and the history rows so
-far. The static set-up (packing, bonds, areas) is rebuilt from the resolved config, and the arrays
-saved here overwrite it, so a resumed run continues bit for bit (same thread count).
+far — as the exact CSV text that ``history.csv`` has for them (``h_csv``; integer columns stay
+integers, floats keep every digit), so a resumed run writes a byte-identical ``history.csv`` —
+and, for inspection, as one float64 array per column (``h_<column>``). The static set-up
+(packing, bonds, areas) is rebuilt from the resolved config, and the arrays saved here overwrite
+it, so a resumed run continues bit for bit (same thread count).
 """
 from __future__ import annotations
 
@@ -16,6 +19,7 @@ import numpy as np
 
 from .errors import NldemError
 from .io.atomic import atomic_savez
+from .io.history import format_row, parse_row
 
 FORMAT = 1
 
@@ -31,8 +35,25 @@ def _scalars(obj, names):
 SCENARIO_STATE = ("peak", "peak_time", "peak_step", "peak_strain", "held", "_last", "_last_strain")
 
 
+def _history_text(rows: dict) -> str:
+    """The CSV lines (no header) of ``rows`` (``{column: list of values}``), one per row."""
+    cols = list(rows)
+    n = len(rows[cols[0]]) if cols else 0
+    return "".join(format_row([rows[c][k] for c in cols]) + "\n" for k in range(n))
+
+
+def _history_rows(text: str, cols: list) -> dict:
+    """``{column: list of values}`` from :func:`_history_text` (ints come back as ints)."""
+    rows = {c: [] for c in cols}
+    for line in text.splitlines():
+        for c, v in zip(cols, parse_row(line, len(cols))):
+            rows[c].append(v)
+    return rows
+
+
 def save_checkpoint(path, sim, scenario, rows: dict, extra: dict | None = None) -> Path:
-    """Write the run's dynamic state to ``path`` (atomic)."""
+    """Write the run's dynamic state to ``path`` (atomic). ``rows``: the history so far,
+    ``{column: list of the values recorded}`` in column order."""
     arrays = {}
     for k, a in sim.p.arrays().items():
         arrays[f"p_{k}"] = a
@@ -50,6 +71,7 @@ def save_checkpoint(path, sim, scenario, rows: dict, extra: dict | None = None) 
         arrays[f"e_{k}"] = a
     for k, v in rows.items():
         arrays[f"h_{k}"] = np.asarray(v, dtype=np.float64)
+    arrays["h_csv"] = np.frombuffer(_history_text(rows).encode(), dtype=np.uint8).copy()
     arrays["s_reactions"] = sim.reactions
     meta = {"format": FORMAT, "step": sim.step_count, "time": sim.time, "work": sim.work,
             "dt": sim.dt, "rebuilds": c.rebuilds if c is not None else 0,
@@ -76,7 +98,9 @@ def load_checkpoint(path) -> tuple[dict, dict]:
 
 
 def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
-    """Overwrite a freshly built simulation with a checkpoint; return the history rows."""
+    """Overwrite a freshly built simulation with a checkpoint; return the history rows
+    (``{column: list}``, integer cells as ints; from a checkpoint without ``h_csv``, written
+    before it existed, every value is a float)."""
     def put(obj, prefix, names):
         for k in names:
             key = f"{prefix}{k}"
@@ -113,4 +137,10 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
     ev.principal = arrays["e_principal_stress"].tolist()
     for k, v in meta.get("scenario_state", {}).items():
         setattr(scenario, k, v)
-    return {k: arrays[f"h_{k}"].tolist() for k in meta["history_columns"]}
+    cols = meta["history_columns"]
+    if "h_csv" in arrays:
+        try:
+            return _history_rows(bytes(arrays["h_csv"]).decode(), cols)
+        except (UnicodeDecodeError, ValueError) as exc:
+            raise CheckpointError(f"checkpoint history is unreadable ({exc})") from None
+    return {k: arrays[f"h_{k}"].tolist() for k in cols}

@@ -3,11 +3,17 @@
 Rows are buffered in memory (a growing float64 array, plus their formatted CSV lines, so a
 flush formats only new rows); ``flush()`` rewrites the whole file atomically, so the CSV on
 disk is always complete and readable while a run is in progress.
+
+Cell format (:func:`format_value`): integers (and bools, as 0/1) as integers, floats as their
+shortest round-trip ``repr`` (always with a ``.``, an exponent, ``nan`` or ``inf``).
+:func:`parse_value` inverts it exactly (an integer cell comes back as ``int``), so a history
+saved as text (in a checkpoint) and read back writes the same bytes again.
 """
 from __future__ import annotations
 
 import math
 import os
+import re
 from collections.abc import Mapping, Sequence
 from numbers import Integral
 from pathlib import Path
@@ -17,10 +23,11 @@ import numpy as np
 
 from nldem.io.atomic import atomic_write_text
 
-__all__ = ["HistoryWriter", "read_history"]
+__all__ = ["HistoryWriter", "read_history", "format_value", "format_row", "parse_value", "parse_row"]
 
 
-def _fmt(v: Any) -> str:
+def format_value(v: Any) -> str:
+    """One CSV cell: ``1``/``0`` for bools, integers as integers, floats at full precision."""
     if isinstance(v, (bool, np.bool_)):
         return "1" if v else "0"
     if isinstance(v, Integral):
@@ -31,6 +38,29 @@ def _fmt(v: Any) -> str:
     if math.isinf(f):
         return "inf" if f > 0 else "-inf"
     return repr(f)
+
+
+def format_row(values: Sequence[Any]) -> str:
+    """One CSV line (no newline) of the given cells, in column order."""
+    return ",".join(format_value(v) for v in values)
+
+
+_INT = re.compile(r"[+-]?[0-9]+")
+
+
+def parse_value(cell: str) -> int | float:
+    """The value of a cell written by :func:`format_value`: ``int`` for an integer cell, else
+    ``float`` (exact: a float is written as its round-trip ``repr``)."""
+    cell = cell.strip()
+    return int(cell) if _INT.fullmatch(cell) else float(cell)
+
+
+def parse_row(line: str, ncols: int) -> list[int | float]:
+    """The values of one CSV line of ``ncols`` cells (:func:`format_row` inverted)."""
+    cells = line.rstrip("\n").split(",")
+    if len(cells) != ncols:
+        raise ValueError(f"history row has {len(cells)} cells, expected {ncols}: {line!r}")
+    return [parse_value(c) for c in cells]
 
 
 class HistoryWriter:
@@ -72,7 +102,7 @@ class HistoryWriter:
             self._data = grown
         vals = [row.get(c, math.nan) for c in self.columns]
         self._data[self._n] = [float(v) for v in vals]
-        self._lines.append(",".join(_fmt(v) for v in vals))
+        self._lines.append(format_row(vals))
         self._n += 1
         if self.flush_every and self._n % self.flush_every == 0:
             self.flush()
