@@ -6,10 +6,11 @@ means the run finished; every file is written atomically.
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -185,119 +186,207 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
 
 def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
          stop_after_steps, signals) -> dict:
-    from ..checkpoint import load_checkpoint, restore, save_checkpoint
-    from ..errors import InstabilityError
-    from ..monitor import Monitor
+    """One attempt at a run (``run`` repeats it after an instability): prepare the output
+    directory, build the simulation (or restore it from the checkpoint), open the outputs, step
+    to the end, write the final outputs; return the summary."""
+    cfg, out, checkpoint = _prepare_output(source, overrides, out_dir, overwrite, resume)
+    st = _build_or_restore(cfg, out, checkpoint)
+    _open_outputs(st, quiet, resume)
+    _loop(st, checkpoint_every, stop_after_steps, signals)
+    return _finish(st)
+
+
+@dataclass
+class _RunState:
+    """What the stages of :func:`_run` share. Times in seconds (wall clock unless named)."""
+
+    cfg: dict
+    out: Path
+    threads: int
+    scen: Any
+    sim: Simulation
+    spec: Any  # the BondedSpecimen (bond tolerance, area scale... for the summary)
+    rows: dict  # {column: list of the values recorded}, the history so far
+    setup_s: float  # wall time of the build (and restore)
+    hist: HistoryWriter | None = None
+    vtk: VtkSeries | None = None
+    monitor: Any = None
+    progress: Any = None  # tqdm bar, or None
+    every: int = 1  # steps between history rows
+    frame_every: int = 0  # steps between VTK frames (0: none)
+    steps_this_run: int = 0
+    wall: float = 0.0  # wall time of the loop
+    peak_wall: float | None = None  # wall time of this run at the latest peak of the load
+
+
+def _prepare_output(source, overrides, out_dir, overwrite, resume):
+    """(resolved config, output directory, (meta, arrays) of the checkpoint or None).
+
+    A fresh run resolves ``source`` + ``overrides``, creates the directory (refusing a non-empty
+    one unless ``overwrite``) and writes ``config.toml`` there first; a resumed one reads the
+    directory's ``config.toml`` and ``checkpoint.npz``."""
+    from ..checkpoint import load_checkpoint
 
     if resume:
         out = Path(out_dir)
         if not (out / "config.toml").is_file():
             raise ConfigError(f"cannot resume {out}: no config.toml there")
-        cfg = load_config(out / "config.toml")
-        meta, arrays = load_checkpoint(out / "checkpoint.npz")
-    else:
-        cfg = load_config(source, overrides)
-        out = prepare_output_dir(out_dir, overwrite=overwrite)
-        dump_config(cfg, out / "config.toml")
+        return load_config(out / "config.toml"), out, load_checkpoint(out / "checkpoint.npz")
+    cfg = load_config(source, overrides)
+    out = prepare_output_dir(out_dir, overwrite=overwrite)
+    dump_config(cfg, out / "config.toml")
+    return cfg, out, None
+
+
+def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
+    """Set the thread count, build the scenario and simulation, and overwrite them with the
+    checkpoint's state and history rows if there is one."""
+    from ..checkpoint import restore
+
     threads = set_threads(cfg["solver"]["threads"])
     t_setup = time.perf_counter()
     scen, sim, extra = build(cfg)
     rows = {c: [] for c in scen.columns}
-    if resume:
+    if checkpoint is not None:
+        meta, arrays = checkpoint
         if meta["scenario"] != scen.name:
             raise ConfigError(f"checkpoint is of scenario {meta['scenario']!r}, config of {scen.name!r}")
         rows = restore(sim, scen, meta, arrays)
-    setup_s = time.perf_counter() - t_setup
-    spec = extra["specimen"]
-    hist = HistoryWriter(out / "history.csv", scen.columns)
-    for k in range(len(rows[scen.columns[0]])):
-        hist.append({c: rows[c][k] for c in scen.columns})
-    vtk = VtkSeries(out, prefix=scen.name)
-    every = cfg["output"]["history_every"]
-    t_max = scen.max_time()
+    return _RunState(cfg=cfg, out=out, threads=threads, scen=scen, sim=sim, spec=extra["specimen"],
+                     rows=rows, setup_s=time.perf_counter() - t_setup)
+
+
+def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
+    """The history writer (holding the rows so far), the VTK series (first frame of a fresh
+    run), the instability monitor and the progress bar."""
+    from ..monitor import Monitor
+
+    cfg, scen, sim = st.cfg, st.scen, st.sim
+    st.hist = HistoryWriter(st.out / "history.csv", scen.columns)
+    for k in range(len(st.rows[scen.columns[0]])):
+        st.hist.append({c: st.rows[c][k] for c in scen.columns})
+    st.vtk = VtkSeries(st.out, prefix=scen.name)
+    st.every = cfg["output"]["history_every"]
     max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
-    est_steps = int(min(max_steps, np.ceil(t_max / sim.dt)))
+    est_steps = int(min(max_steps, np.ceil(scen.max_time() / sim.dt)))
     frames = cfg["output"]["vtk_frames"]
-    frame_every = max(1, est_steps // frames) if frames > 0 else 0
-    monitor = Monitor(sim)
-    progress = None
+    st.frame_every = max(1, est_steps // frames) if frames > 0 else 0
+    st.monitor = Monitor(sim)
     if cfg["output"]["progress"] and not quiet:
         from tqdm import tqdm
 
-        progress = tqdm(total=est_steps, initial=sim.step_count, unit="step", desc=scen.name,
-                        leave=False, mininterval=1.0, miniters=max(1, 200 // every) * every)
+        st.progress = tqdm(total=est_steps, initial=sim.step_count, unit="step", desc=scen.name,
+                           leave=False, mininterval=1.0, miniters=max(1, 200 // st.every) * st.every)
     if frames > 0 and not resume:
-        write_frame(vtk, sim)
-    ckpt = out / "checkpoint.npz"
+        write_frame(st.vtk, sim)
+
+
+def _partial_summary(st: _RunState, reason: str, wall: float) -> dict:
+    """Flush the history and write a summary with ``complete: false`` and ``stopped_by``."""
+    st.hist.flush()
+    summ = _common_summary(st.scen, st.sim, st.spec, wall, st.setup_s, st.threads, complete=False,
+                           ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
+    summ["stopped_by"] = reason
+    write_summary(st.out / "summary.json", summ)
+    return summ
+
+
+def _close_progress(st: _RunState) -> None:
+    if st.progress is not None:
+        st.progress.close()
+
+
+def _record(st: _RunState, t0: float) -> dict:
+    """Step ``every`` steps and record one history row (in the writer and in ``rows``)."""
+    sim, scen = st.sim, st.scen
+    sim.run(st.every)
+    st.steps_this_run += st.every
+    row = scen.record(sim)
+    if getattr(scen, "peak_step", None) == sim.step_count:
+        st.peak_wall = time.perf_counter() - t0
+    st.hist.append(row)
+    for c in scen.columns:
+        st.rows[c].append(row.get(c, np.nan))
+    return row
+
+
+def _check(st: _RunState, good: dict | None, ckpt: Path, t0: float) -> None:
+    """Run the instability checks; on failure write a checkpoint of the last good state (if
+    any) and a partial summary, then re-raise the InstabilityError."""
+    from ..checkpoint import save_checkpoint
+    from ..errors import InstabilityError
+
+    try:
+        st.monitor.check(st.sim)
+    except InstabilityError:
+        if good is not None:
+            _restore_state(st.sim, good)
+            save_checkpoint(ckpt, st.sim, st.scen, {c: v[:good["nrows"]] for c, v in st.rows.items()})
+        _partial_summary(st, "instability", time.perf_counter() - t0)
+        _close_progress(st)
+        raise
+
+
+def _show_progress(st: _RunState, row: dict) -> None:
+    if st.progress is not None:
+        st.progress.update(st.every)
+        if st.sim.step_count % (50 * st.every) < st.every and hasattr(st.scen, "progress_text"):
+            st.progress.set_postfix_str(st.scen.progress_text(row), refresh=False)
+
+
+def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals) -> None:
+    """Step, record, check, write frames and checkpoints until the scenario's stop rule, the
+    time limit or ``solver.max_steps``. A signal or ``stop_after_steps`` writes a checkpoint
+    and a partial summary and raises :class:`Interrupted`. Sets ``st.wall``."""
+    from ..checkpoint import save_checkpoint
+
+    sim, scen, every = st.sim, st.scen, st.every
+    ckpt = st.out / "checkpoint.npz"
+    t_max = scen.max_time()
+    max_steps = st.cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
     good = None  # in-memory copy of the last state that passed the checks
-
-    def partial(reason: str, wall: float) -> dict:
-        hist.flush()
-        summ = _common_summary(scen, sim, spec, wall, setup_s, threads, complete=False,
-                               ejected=monitor.ejected.sum(), steps_run=steps_this_run)
-        summ["stopped_by"] = reason
-        write_summary(out / "summary.json", summ)
-        return summ
-
     t0 = time.perf_counter()
     t_ckpt = t0
-    steps_this_run = 0
-    peak_wall = None
     while True:
-        sim.run(every)
-        steps_this_run += every
-        row = scen.record(sim)
-        if getattr(scen, "peak_step", None) == sim.step_count:
-            peak_wall = time.perf_counter() - t0  # wall time of this run at the latest peak
-        hist.append(row)
-        for c in scen.columns:
-            rows[c].append(row.get(c, np.nan))
-        try:
-            monitor.check(sim)
-        except InstabilityError:
-            if good is not None:
-                _restore_state(sim, good)
-                save_checkpoint(ckpt, sim, scen, {c: v[:good["nrows"]] for c, v in rows.items()})
-            partial("instability", time.perf_counter() - t0)
-            if progress is not None:
-                progress.close()
-            raise
+        row = _record(st, t0)
+        _check(st, good, ckpt, t0)
         if sim.step_count % (100 * every) < every:
-            good = _copy_state(sim, len(rows[scen.columns[0]]))
-        if frame_every and sim.step_count % frame_every < every:
-            write_frame(vtk, sim)
-        if progress is not None:
-            progress.update(every)
-            if sim.step_count % (50 * every) < every and hasattr(scen, "progress_text"):
-                progress.set_postfix_str(scen.progress_text(row), refresh=False)
+            good = _copy_state(sim, len(st.rows[scen.columns[0]]))
+        if st.frame_every and sim.step_count % st.frame_every < every:
+            write_frame(st.vtk, sim)
+        _show_progress(st, row)
         now = time.perf_counter()
         if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
-            save_checkpoint(ckpt, sim, scen, rows)
-            hist.flush()
+            save_checkpoint(ckpt, sim, scen, st.rows)
+            st.hist.flush()
             t_ckpt = now
-        if signals.caught or (stop_after_steps and steps_this_run >= stop_after_steps):
-            save_checkpoint(ckpt, sim, scen, rows)
-            if progress is not None:
-                progress.close()
-            partial(f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
+        if signals.caught or (stop_after_steps and st.steps_this_run >= stop_after_steps):
+            save_checkpoint(ckpt, sim, scen, st.rows)
+            _close_progress(st)
+            _partial_summary(st, f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
             raise Interrupted(f"run interrupted ({signals.caught or 'step limit'}) at step "
                               f"{sim.step_count}, t = {sim.time:.6g} s; checkpoint written: "
-                              f"continue with `nldem resume {out}`")
-        if scen.should_stop(sim, rows) or sim.time >= t_max or sim.step_count >= max_steps:
+                              f"continue with `nldem resume {st.out}`")
+        if scen.should_stop(sim, st.rows) or sim.time >= t_max or sim.step_count >= max_steps:
             break
-    wall = time.perf_counter() - t0
-    if progress is not None:
-        progress.close()
-    hist.close()
-    if frames > 0:
-        write_frame(vtk, sim)
-    history = {c: np.asarray(v) for c, v in rows.items()}
-    summary = _common_summary(scen, sim, spec, wall, setup_s, threads, ejected=monitor.ejected.sum(),
-                              steps_run=steps_this_run)
-    if peak_wall is not None:
-        summary["wall_time_to_peak_s"] = peak_wall
+    st.wall = time.perf_counter() - t0
+
+
+def _finish(st: _RunState) -> dict:
+    """Close the history, write the last VTK frame, the plot(s), the break events and, last,
+    ``summary.json``; return the summary."""
+    sim, scen, out = st.sim, st.scen, st.out
+    _close_progress(st)
+    st.hist.close()
+    if st.cfg["output"]["vtk_frames"] > 0:
+        write_frame(st.vtk, sim)
+    history = {c: np.asarray(v) for c, v in st.rows.items()}
+    summary = _common_summary(scen, sim, st.spec, st.wall, st.setup_s, st.threads,
+                              ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
+    if st.peak_wall is not None:
+        summary["wall_time_to_peak_s"] = st.peak_wall
     summary.update(scen.summarize(sim, history))
-    if cfg["output"]["plot"]:
+    if st.cfg["output"]["plot"]:
         scen.plot(history, out / f"{scen.name}.png")
     if len(sim.events):
         from ..io.atomic import atomic_savez
