@@ -248,3 +248,63 @@ def test_resumed_history_is_byte_identical_from_an_older_periodic_checkpoint(tmp
     assert resumed["steps_this_run"] == full["steps"] - keep
     assert (out / "history.csv").read_bytes() == full_csv
 
+
+def _run_in_subprocess(out, overrides, **kw):
+    code = ("import sys; from nldem.scenarios.runner import run; "
+            f"run('ucs', {overrides!r}, out_dir={str(out)!r}, quiet=True, **{kw!r})")
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True)
+
+
+def _rows(path) -> int:
+    try:
+        return len(path.read_bytes().splitlines()) - 1
+    except FileNotFoundError:
+        return -1
+
+
+SLOW_UCS = TINY_UCS + ["loading.velocity=0.05"]  # ~8000 steps: seconds, long enough to kill
+
+
+def test_history_is_written_while_running_and_a_sigkilled_run_resumes_byte_identical(tmp_path):
+    # history.csv on disk during the run (every history_every_s of wall time), ahead of the
+    # last periodic checkpoint; SIGKILL; resume recomputes the rows after the checkpoint
+    out = tmp_path / "run"
+    proc = _run_in_subprocess(out, SLOW_UCS, checkpoint_every=0.3, history_every_s=0.1)
+    deadline = time.time() + 120
+    ckpt_rows = None
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            if (out / "checkpoint.npz").exists():
+                try:
+                    ckpt_rows = load_checkpoint(out / "checkpoint.npz")[0]["step"] // 10
+                except CheckpointError:
+                    continue
+                if _rows(out / "history.csv") > ckpt_rows:
+                    break
+    finally:
+        proc.kill()
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, err
+    assert not (out / "summary.json").exists()
+    partial_csv = (out / "history.csv").read_bytes()
+    n_disk = len(partial_csv.splitlines()) - 1
+    meta, _ = load_checkpoint(out / "checkpoint.npz")
+    assert 0 < meta["step"] // 10 < n_disk  # the rows on disk are ahead of the checkpoint
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    full = run("ucs", SLOW_UCS, out_dir=tmp_path / "full", quiet=True)
+    full_csv = (tmp_path / "full" / "history.csv").read_bytes()
+    assert resumed["steps"] == full["steps"] > 10 * n_disk
+    assert partial_csv == full_csv[:len(partial_csv)]  # the rows so far, as the full run has them
+    assert (out / "history.csv").read_bytes() == full_csv
+
+
+def test_an_interrupted_run_directory_has_the_history_so_far(tmp_path, full_ucs):
+    full, full_csv = full_ucs
+    out = tmp_path / "part"
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, stop_after_steps=200)
+    csv = (out / "history.csv").read_bytes()
+    assert len(csv.splitlines()) == 1 + 200 // 10
+    assert csv == b"".join(full_csv.splitlines(keepends=True)[:21])

@@ -2,7 +2,15 @@
 
 Outputs in the run directory: ``config.toml`` (resolved, first), ``history.csv``, VTK series
 (``*_particles.pvd``, ``*_bonds.pvd``), the PNG plot, and ``summary.json`` last — its presence
-means the run finished; every file is written atomically.
+means the run finished (or, with ``complete: false``, stopped); every file is written atomically.
+
+``history.csv`` is written while the run goes, not only at its end: when the outputs are opened
+(the header, or a resumed run's rows so far), then every ``history_every_s`` seconds of wall
+clock (default :data:`HISTORY_EVERY_S`), at every checkpoint and when the run stops — so a
+plotting tool can follow the curve of a long run, and a run killed without warning leaves its
+rows up to a few seconds before the kill. Wall time rather than VTK frames: frames may be off
+(``output.vtk_frames = 0``) and are spaced in steps, not seconds. Each write rewrites the whole
+file (about 0.08 s for 100 000 rows, measured), so 5 s costs under 2% even then.
 """
 from __future__ import annotations
 
@@ -25,6 +33,9 @@ from ..integrate.timestep import critical_time_step
 from ..simulation import Simulation
 from ..walls.plane import WallSet
 from .specimen import bonded_from, law_options_from, material_from, packing_from
+
+#: default wall-clock seconds between writes of history.csv during a run
+HISTORY_EVERY_S = 5.0
 
 
 def scenario_class(name: str):
@@ -140,7 +151,8 @@ def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True, ejec
 
 
 def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=False,
-        checkpoint_every: float = 0.0, resume: bool = False, stop_after_steps: int = 0) -> dict:
+        checkpoint_every: float = 0.0, resume: bool = False, stop_after_steps: int = 0,
+        history_every_s: float = HISTORY_EVERY_S) -> dict:
     """Run a scenario (built-in name, TOML path or dict, plus ``KEY=VALUE`` overrides) and write
     its outputs into ``out_dir``; return the summary.
 
@@ -148,6 +160,8 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     interruption or instability). resume: continue the run in ``out_dir`` from its checkpoint
     (``source`` is then ignored: the resolved ``config.toml`` there is used).
     stop_after_steps: stop (as if interrupted) after this many steps — for tests and scripts.
+    history_every_s: wall-clock seconds between writes of ``history.csv`` during the run (0 =
+    only at checkpoints and at the end).
 
     A fresh run that goes unstable starts again from the beginning with the time step × 0.7, up
     to ``solver.unstable_retries`` times (the summary lists them under ``restarts``); a resumed
@@ -161,7 +175,7 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
         while True:
             try:
                 summ = _run(source, over, out_dir, quiet, overwrite or bool(restarts),
-                            checkpoint_every, resume, stop_after_steps, signals)
+                            checkpoint_every, resume, stop_after_steps, signals, history_every_s)
             except InstabilityError as exc:
                 if resume:
                     raise
@@ -185,14 +199,14 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
 
 
 def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
-         stop_after_steps, signals) -> dict:
+         stop_after_steps, signals, history_every_s) -> dict:
     """One attempt at a run (``run`` repeats it after an instability): prepare the output
     directory, build the simulation (or restore it from the checkpoint), open the outputs, step
     to the end, write the final outputs; return the summary."""
     cfg, out, checkpoint = _prepare_output(source, overrides, out_dir, overwrite, resume)
     st = _build_or_restore(cfg, out, checkpoint)
     _open_outputs(st, quiet, resume)
-    _loop(st, checkpoint_every, stop_after_steps, signals)
+    _loop(st, checkpoint_every, stop_after_steps, signals, history_every_s)
     return _finish(st)
 
 
@@ -257,14 +271,16 @@ def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
 
 
 def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
-    """The history writer (holding the rows so far), the VTK series (first frame of a fresh
-    run), the instability monitor and the progress bar."""
+    """The history writer (holding the rows so far, written at once: a resumed run's
+    history.csv then matches its checkpoint), the VTK series (first frame of a fresh run), the
+    instability monitor and the progress bar."""
     from ..monitor import Monitor
 
     cfg, scen, sim = st.cfg, st.scen, st.sim
     st.hist = HistoryWriter(st.out / "history.csv", scen.columns)
     for k in range(len(st.rows[scen.columns[0]])):
         st.hist.append({c: st.rows[c][k] for c in scen.columns})
+    st.hist.flush()
     st.vtk = VtkSeries(st.out, prefix=scen.name)
     st.every = cfg["output"]["history_every"]
     max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
@@ -334,8 +350,9 @@ def _show_progress(st: _RunState, row: dict) -> None:
             st.progress.set_postfix_str(st.scen.progress_text(row), refresh=False)
 
 
-def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals) -> None:
-    """Step, record, check, write frames and checkpoints until the scenario's stop rule, the
+def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals, history_every_s) -> None:
+    """Step, record, check, write frames, history.csv (every ``history_every_s`` s of wall
+    time) and checkpoints (every ``checkpoint_every`` s) until the scenario's stop rule, the
     time limit or ``solver.max_steps``. A signal or ``stop_after_steps`` writes a checkpoint
     and a partial summary and raises :class:`Interrupted`. Sets ``st.wall``."""
     from ..checkpoint import save_checkpoint
@@ -346,7 +363,7 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals) -> None:
     max_steps = st.cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
     good = None  # in-memory copy of the last state that passed the checks
     t0 = time.perf_counter()
-    t_ckpt = t0
+    t_ckpt = t_hist = t0
     while True:
         row = _record(st, t0)
         _check(st, good, ckpt, t0)
@@ -359,7 +376,10 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals) -> None:
         if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
             save_checkpoint(ckpt, sim, scen, st.rows)
             st.hist.flush()
-            t_ckpt = now
+            t_ckpt = t_hist = now
+        elif history_every_s > 0 and now - t_hist >= history_every_s:
+            st.hist.flush()
+            t_hist = now
         if signals.caught or (stop_after_steps and st.steps_this_run >= stop_after_steps):
             save_checkpoint(ckpt, sim, scen, st.rows)
             _close_progress(st)
