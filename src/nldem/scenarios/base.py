@@ -7,7 +7,11 @@ A scenario is a small object with hooks; :func:`nldem.scenarios.runner.run` driv
 * ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps;
 * ``should_stop(sim, history)``: the stop rule;
 * ``summarize(sim, history)``: the scenario's figures for ``summary.json``;
-* ``plot(history, path)``: the PNG of the curve.
+* ``plot(sim, history, path)``: the PNG of the curve at ``path`` (and any other figure of the
+  final state ``sim`` beside it, e.g. a damage map).
+
+``history`` is ``{column: array}`` of the rows recorded. The runner calls ``summarize`` and then
+``plot`` with the same final simulation; neither keeps it.
 """
 from __future__ import annotations
 
@@ -40,7 +44,7 @@ class Scenario:
     def summarize(self, sim, history) -> dict:
         return {}
 
-    def plot(self, history, path) -> None:
+    def plot(self, sim, history, path) -> None:
         pass
 
 

@@ -46,14 +46,14 @@ class BTS(LoadTest):
     def summarize(self, sim, history) -> dict:
         out = {"peak_stress": self.peak}
         out.update(self.summarize_peak(history))
-        self._sim = sim
         return out
 
-    def plot(self, history, path) -> None:
+    def plot(self, sim, history, path) -> None:
+        """The curve at ``path`` and the mid-plane damage map of ``sim`` beside it."""
         from ..plots import curve
 
         curve(history["time"] * 1e3, history["stress"] / 1e6, "time [ms]", "σ = f/(πRL) [MPa]",
               "BTS: splitting stress vs time", path,
               band=[v / 1e6 for v in self.band()] if self.band() else None,
               band_label=self.cfg["experiment"]["label"])
-        self.damage_plot(self._sim, path.with_name("bts_damage.png"), normal_axis=2)
+        self.damage_plot(sim, path.with_name("bts_damage.png"), normal_axis=2)

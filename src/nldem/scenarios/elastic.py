@@ -91,7 +91,7 @@ class Elastic(Scenario):
                 "kinetic_energy_ratio_max_late_hold": ke_ratio,
                 "wave_transits_held": (sim.time - self.t_ramp) / self.transit}
 
-    def plot(self, history, path) -> None:
+    def plot(self, sim, history, path) -> None:
         from ..plots import curve
 
         curve(history["plate_strain"], history["stress"] / 1e6, "axial strain (plates) [-]",

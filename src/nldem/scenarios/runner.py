@@ -407,7 +407,7 @@ def _finish(st: _RunState) -> dict:
         summary["wall_time_to_peak_s"] = st.peak_wall
     summary.update(scen.summarize(sim, history))
     if st.cfg["output"]["plot"]:
-        scen.plot(history, out / f"{scen.name}.png")
+        scen.plot(sim, history, out / f"{scen.name}.png")
     if len(sim.events):
         from ..io.atomic import atomic_savez
 

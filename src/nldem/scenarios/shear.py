@@ -43,14 +43,14 @@ class Shear(LoadTest):
     def summarize(self, sim, history) -> dict:
         out = {"peak_force": self.peak}
         out.update(self.summarize_peak(history))
-        self._sim = sim
         return out
 
-    def plot(self, history, path) -> None:
+    def plot(self, sim, history, path) -> None:
+        """The curve at ``path`` and the mid-plane damage map of ``sim`` beside it."""
         from ..plots import curve
 
         curve(history["time"] * 1e3, history["force"] / 1e3, "time [ms]", "piston force [kN]",
               "Shear: piston force vs time", path,
               band=[v / 1e3 for v in self.band()] if self.band() else None,
               band_label=self.cfg["experiment"]["label"])
-        self.damage_plot(self._sim, path.with_name("shear_damage.png"), normal_axis=1)
+        self.damage_plot(sim, path.with_name("shear_damage.png"), normal_axis=1)

@@ -60,13 +60,13 @@ class UCS(LoadTest):
         out = {"peak_stress": self.peak, "young_modulus": young, "poisson_ratio": nu,
                "young_modulus_mid_strain": young_mid, "fit_range_of_peak": list(FIT_RANGE)}
         out.update(self.summarize_peak(history))
-        self._sim = sim
         return out
 
-    def plot(self, history, path) -> None:
+    def plot(self, sim, history, path) -> None:
+        """The curve at ``path`` and the mid-plane damage map of ``sim`` beside it."""
         from ..plots import curve
 
         curve(history["strain"], history["stress"] / 1e6, "axial strain [-]", "axial stress [MPa]",
               "UCS: stress vs strain", path, band=[v / 1e6 for v in self.band()] if self.band() else None,
               band_label=self.cfg["experiment"]["label"])
-        self.damage_plot(self._sim, path.with_name("ucs_damage.png"), normal_axis=1)
+        self.damage_plot(sim, path.with_name("ucs_damage.png"), normal_axis=1)
