@@ -29,10 +29,23 @@ def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment")
 
 def damage_slice(x, r, damage, path, normal_axis=1, title="damage in the mid-plane", slab=None):
     """Particles within a slab about the mid-plane normal to ``normal_axis``, drawn as discs
-    coloured by damage (broken fraction of their bonds), like the seed's Figure 12."""
+    coloured by damage (broken fraction of their bonds), like the seed's Figure 12, saved as a
+    PNG at ``path`` (atomically).
+
+    x [m] ``[n, 3]``, r [m] ``[n]``, damage [-] ``[n]``; ``slab`` [m]: half-thickness of the
+    slab (default: the mean radius). The colour bar spans the height of the plot."""
+    fig = damage_figure(x, r, damage, normal_axis=normal_axis, title=title, slab=slab)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def damage_figure(x, r, damage, normal_axis=1, title="damage in the mid-plane", slab=None):
+    """The figure of :func:`damage_slice` (axes: the plot, then its colour bar), not saved."""
     import numpy as np
     from matplotlib.collections import PatchCollection
     from matplotlib.patches import Circle
+    from mpl_toolkits.axes_grid1 import make_axes_locatable
 
     c = 0.5 * (x[:, normal_axis].min() + x[:, normal_axis].max())
     slab = float(np.mean(r)) if slab is None else slab
@@ -50,8 +63,8 @@ def damage_slice(x, r, damage, path, normal_axis=1, title="damage in the mid-pla
     ax.set_xlabel(f"{names[axes[0]]} [m]")
     ax.set_ylabel(f"{names[axes[1]]} [m]")
     ax.set_title(title)
-    fig.colorbar(coll, ax=ax, label="broken fraction of bonds")
+    # the colour bar in an axes cut from the plot's own (equal-aspect) box: exactly its height
+    cax = make_axes_locatable(ax).append_axes("right", size="5%", pad=0.1)
+    fig.colorbar(coll, cax=cax, label="broken fraction of bonds")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    return fig
