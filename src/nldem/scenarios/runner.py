@@ -56,7 +56,11 @@ def set_threads(n: int) -> int:
 
 
 def build(cfg):
-    """(scenario, simulation, extras) for a resolved config — everything before the loop."""
+    """(scenario, simulation, extras) for a resolved config — everything before the loop.
+
+    extras: ``specimen``, ``packing`` and ``critical_time_step`` [s] (min over bonds of
+    √(m*/k_n), from which ``solver.safety_factor`` sets the time step when
+    ``solver.time_step`` is 0). The Simulation is not given it: it computes its own."""
     from ..failure import get_surface
 
     fail = dict(cfg["failure"])
@@ -80,9 +84,8 @@ def build(cfg):
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
-    sim.critical_time_step = dt_crit
     scen.start(sim)
-    return scen, sim, {"specimen": specimen, "packing": packing}
+    return scen, sim, {"specimen": specimen, "packing": packing, "critical_time_step": dt_crit}
 
 
 def write_frame(vtk: VtkSeries, sim: Simulation) -> None:
@@ -128,16 +131,17 @@ class Interrupted(NldemError):
     """The run was stopped by a signal after writing a checkpoint and a partial summary."""
 
 
-def _common_summary(scen, sim, spec, wall, setup_s, threads, complete=True, ejected=0,
+def _common_summary(scen, sim, spec, dt_crit, wall, setup_s, threads, complete=True, ejected=0,
                     steps_run=None) -> dict:
-    """steps_run: steps computed by this process (less than ``steps`` for a resumed run); the
-    rates per second are over these."""
+    """The summary entries every scenario has. dt_crit: the critical time step estimate [s];
+    wall, setup_s: seconds; steps_run: steps computed by this process (less than ``steps`` for
+    a resumed run); the rates per second are over these."""
     p, b = sim.p, sim.b
     ran = sim.step_count if steps_run is None else steps_run
     return {
         "scenario": scen.name, "complete": complete,
         "particles": p.n, "bonds": b.nb, "steps": sim.step_count, "time": sim.time,
-        "time_step": sim.dt, "critical_time_step": sim.critical_time_step,
+        "time_step": sim.dt, "critical_time_step": dt_crit,
         "wall_time_s": wall, "setup_time_s": setup_s, "threads": threads,
         "steps_this_run": ran,
         "particle_steps_per_s": p.n * ran / wall if wall > 0 else float("nan"),
@@ -220,6 +224,7 @@ class _RunState:
     scen: Any
     sim: Simulation
     spec: Any  # the BondedSpecimen (bond tolerance, area scale... for the summary)
+    dt_crit: float  # critical time step estimate [s] (for the summary)
     rows: dict  # {column: list of the values recorded}, the history so far
     setup_s: float  # wall time of the build (and restore)
     hist: HistoryWriter | None = None
@@ -267,7 +272,8 @@ def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
             raise ConfigError(f"checkpoint is of scenario {meta['scenario']!r}, config of {scen.name!r}")
         rows = restore(sim, scen, meta, arrays)
     return _RunState(cfg=cfg, out=out, threads=threads, scen=scen, sim=sim, spec=extra["specimen"],
-                     rows=rows, setup_s=time.perf_counter() - t_setup)
+                     dt_crit=extra["critical_time_step"], rows=rows,
+                     setup_s=time.perf_counter() - t_setup)
 
 
 def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
@@ -300,8 +306,9 @@ def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
 def _partial_summary(st: _RunState, reason: str, wall: float) -> dict:
     """Flush the history and write a summary with ``complete: false`` and ``stopped_by``."""
     st.hist.flush()
-    summ = _common_summary(st.scen, st.sim, st.spec, wall, st.setup_s, st.threads, complete=False,
-                           ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
+    summ = _common_summary(st.scen, st.sim, st.spec, st.dt_crit, wall, st.setup_s, st.threads,
+                           complete=False, ejected=st.monitor.ejected.sum(),
+                           steps_run=st.steps_this_run)
     summ["stopped_by"] = reason
     write_summary(st.out / "summary.json", summ)
     return summ
@@ -401,7 +408,7 @@ def _finish(st: _RunState) -> dict:
     if st.cfg["output"]["vtk_frames"] > 0:
         write_frame(st.vtk, sim)
     history = {c: np.asarray(v) for c, v in st.rows.items()}
-    summary = _common_summary(scen, sim, st.spec, st.wall, st.setup_s, st.threads,
+    summary = _common_summary(scen, sim, st.spec, st.dt_crit, st.wall, st.setup_s, st.threads,
                               ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
     if st.peak_wall is not None:
         summary["wall_time_to_peak_s"] = st.peak_wall
