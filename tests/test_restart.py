@@ -183,3 +183,128 @@ def test_a_bonded_particle_far_outside_the_box_is_an_instability():
     sim.p.x[7] = mon.hi + 1.0
     with pytest.raises(InstabilityError, match="particle 7 left the domain"):
         mon.check(sim)
+
+
+# --- history.csv across interruptions ------------------------------------------------------------
+
+def _stop_step(full_steps: int) -> int:
+    return 10 * (full_steps // 20)  # half way, on a history row (output.history_every = 10)
+
+
+@pytest.fixture(scope="module")
+def full_ucs(tmp_path_factory):
+    """An uninterrupted TINY_UCS run: (summary, bytes of its history.csv)."""
+    out = tmp_path_factory.mktemp("full") / "run"
+    s = run("ucs", TINY_UCS, out_dir=out, quiet=True)
+    return s, (out / "history.csv").read_bytes()
+
+
+def test_resumed_history_is_byte_identical_after_an_interruption(tmp_path, full_ucs):
+    # (a) the interruption writes a checkpoint at the stop (same path as SIGTERM/SIGINT)
+    full, full_csv = full_ucs
+    out = tmp_path / "part"
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, stop_after_steps=_stop_step(full["steps"]))
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    assert resumed["steps"] == full["steps"]
+    csv = (out / "history.csv").read_bytes()
+    assert csv.splitlines()[1].startswith(b"10,")  # integer columns stay integers
+    assert csv == full_csv
+
+
+def test_resumed_history_is_byte_identical_from_an_older_periodic_checkpoint(tmp_path, full_ucs,
+                                                                            monkeypatch):
+    # (b) killed without warning: only the last periodic checkpoint is left, older than the rows
+    # in history.csv; those rows are recomputed. The kill is simulated by keeping a copy of the
+    # periodic checkpoint written at step `keep`, putting it back after a later stop, and
+    # deleting the partial summary that a kill would not have written.
+    import shutil
+
+    import nldem.checkpoint as ck
+
+    full, full_csv = full_ucs
+    keep, stop = _stop_step(full["steps"]) // 2, _stop_step(full["steps"])
+    out = tmp_path / "killed"
+    save = ck.save_checkpoint
+
+    def save_and_copy(path, sim, *a, **k):
+        p = save(path, sim, *a, **k)
+        if sim.step_count == keep:
+            shutil.copy(p, out / "periodic.npz")
+        return p
+
+    monkeypatch.setattr(ck, "save_checkpoint", save_and_copy)
+    with pytest.raises(Interrupted):  # a checkpoint after every history row
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, checkpoint_every=1e-9, stop_after_steps=stop)
+    monkeypatch.undo()
+    rows_on_disk = len((out / "history.csv").read_bytes().splitlines()) - 1
+    assert rows_on_disk == stop // 10 > keep // 10
+    os.replace(out / "periodic.npz", out / "checkpoint.npz")
+    (out / "summary.json").unlink()
+    meta, _ = load_checkpoint(out / "checkpoint.npz")
+    assert meta["step"] == keep
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    assert resumed["steps"] == full["steps"]
+    assert resumed["steps_this_run"] == full["steps"] - keep
+    assert (out / "history.csv").read_bytes() == full_csv
+
+
+def _run_in_subprocess(out, overrides, **kw):
+    code = ("import sys; from nldem.scenarios.runner import run; "
+            f"run('ucs', {overrides!r}, out_dir={str(out)!r}, quiet=True, **{kw!r})")
+    env = dict(os.environ, NUMBA_NUM_THREADS="1")
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stderr=subprocess.PIPE, text=True)
+
+
+def _rows(path) -> int:
+    try:
+        return len(path.read_bytes().splitlines()) - 1
+    except FileNotFoundError:
+        return -1
+
+
+SLOW_UCS = TINY_UCS + ["loading.velocity=0.05"]  # ~8000 steps: seconds, long enough to kill
+
+
+def test_history_is_written_while_running_and_a_sigkilled_run_resumes_byte_identical(tmp_path):
+    # history.csv on disk during the run (every history_every_s of wall time), ahead of the
+    # last periodic checkpoint; SIGKILL; resume recomputes the rows after the checkpoint
+    out = tmp_path / "run"
+    proc = _run_in_subprocess(out, SLOW_UCS, checkpoint_every=0.3, history_every_s=0.1)
+    deadline = time.time() + 120
+    ckpt_rows = None
+    try:
+        while time.time() < deadline and proc.poll() is None:
+            time.sleep(0.05)
+            if (out / "checkpoint.npz").exists():
+                try:
+                    ckpt_rows = load_checkpoint(out / "checkpoint.npz")[0]["step"] // 10
+                except CheckpointError:
+                    continue
+                if _rows(out / "history.csv") > ckpt_rows:
+                    break
+    finally:
+        proc.kill()
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == -signal.SIGKILL, err
+    assert not (out / "summary.json").exists()
+    partial_csv = (out / "history.csv").read_bytes()
+    n_disk = len(partial_csv.splitlines()) - 1
+    meta, _ = load_checkpoint(out / "checkpoint.npz")
+    assert 0 < meta["step"] // 10 < n_disk  # the rows on disk are ahead of the checkpoint
+    resumed = run(None, out_dir=out, quiet=True, resume=True)
+    full = run("ucs", SLOW_UCS, out_dir=tmp_path / "full", quiet=True)
+    full_csv = (tmp_path / "full" / "history.csv").read_bytes()
+    assert resumed["steps"] == full["steps"] > 10 * n_disk
+    assert partial_csv == full_csv[:len(partial_csv)]  # the rows so far, as the full run has them
+    assert (out / "history.csv").read_bytes() == full_csv
+
+
+def test_an_interrupted_run_directory_has_the_history_so_far(tmp_path, full_ucs):
+    full, full_csv = full_ucs
+    out = tmp_path / "part"
+    with pytest.raises(Interrupted):
+        run("ucs", TINY_UCS, out_dir=out, quiet=True, stop_after_steps=200)
+    csv = (out / "history.csv").read_bytes()
+    assert len(csv.splitlines()) == 1 + 200 // 10
+    assert csv == b"".join(full_csv.splitlines(keepends=True)[:21])
