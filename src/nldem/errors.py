@@ -15,3 +15,8 @@ class PackingError(NldemError, ValueError):
 
 class InstabilityError(NldemError, RuntimeError):
     """The simulation became unstable (NaN, blow-up, lost particles)."""
+
+
+class EnergyCreationError(InstabilityError):
+    """Kinetic energy grows with no external work entering, from the non-local bond law with
+    too little damping: a smaller time step does not help (no automatic retry)."""

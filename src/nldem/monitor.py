@@ -3,7 +3,8 @@
 Checks, every history row: non-finite positions or velocities; kinetic energy above the work
 done by the walls (impossible in a damped system: energy is being created); particles far
 outside the initial bounding box; bonds compressed beyond half their initial length; unbonded
-contacts overlapping by more than half the smaller radius.
+contacts overlapping by more than half the smaller radius; and kinetic energy that grows while
+no external work enters (the walls at rest: a hold), even slowly — see :meth:`Monitor._quiet`.
 
 A particle far outside the box with no intact bond is an ejected fragment (spalling from a broken
 specimen is physical, and a loose sphere squeezed out between plates can fly far): it is not an
@@ -14,7 +15,21 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import InstabilityError
+from .errors import EnergyCreationError, InstabilityError
+
+#: the quiet-phase check: windows of this many P-wave transits of the specimen, compared by
+#: their largest kinetic energy (the envelope over a few vibration periods)
+QUIET_WINDOW_TRANSITS = 2.0
+#: the envelope must grow in this many consecutive windows, each by this factor, and reach
+#: QUIET_TOTAL_GROWTH × the smallest envelope of the quiet phase
+QUIET_GROWING_WINDOWS = 3
+QUIET_STEP_GROWTH = 1.1
+QUIET_TOTAL_GROWTH = 2.0
+#: slow growth: the least-squares trend of ln(envelope) over the last QUIET_TREND_WINDOWS
+#: windows at least QUIET_TREND_GROWTH per window (measured at 2,000 spheres: e = 0.8 grows
+#: 2–3% per window, e = 0.75 decays 5%, the undamped local law decays 1%)
+QUIET_TREND_WINDOWS = 8
+QUIET_TREND_GROWTH = 1.015
 
 
 class Monitor:
@@ -29,11 +44,70 @@ class Monitor:
         self.max_overlap = max_overlap
         self.e_floor = None
         self.ejected = np.zeros(len(x), dtype=bool)
+        from .material import GAMMA, POISSON_ON, SHEAR_ON, YOUNG
+
+        rho = float(np.sum(sim.p.m) / np.sum(sim.p.volume)) if sim.p.n else 1.0
+        self.transit = float(span) / np.sqrt(max(sim.law[YOUNG], 1e-300) / rho)
+        self.nonlocal_on = bool(sim.law[POISSON_ON] or sim.law[SHEAR_ON])
+        self.gamma = float(sim.law[GAMMA])
+        self._quiet_reset(sim)
 
     def _advice(self, sim) -> str:
         return (f"time step {sim.dt:.3g} s = {sim.dt / sim.critical_time_step:.2f} × the critical "
                 f"estimate {sim.critical_time_step:.3g} s; reduce solver.safety_factor "
                 f"(or solver.time_step)")
+
+    def _quiet_reset(self, sim) -> None:
+        self._q_work = sim.work
+        self._q_start = sim.time
+        self._q_env = []      # envelope (largest KE) of each finished window [J]
+        self._q_cur = 0.0     # largest KE of the window being filled [J]
+        self._q_wend = sim.time + QUIET_WINDOW_TRANSITS * self.transit
+
+    def _quiet(self, sim, ke: float) -> None:
+        """Kinetic energy must not grow while no external work enters. Rows where the walls'
+        work has not changed (|ΔW| ≤ 1e-9 |W|) form a quiet phase; its kinetic energy is cut
+        into windows of QUIET_WINDOW_TRANSITS wave transits and each window's largest value is
+        its envelope. In a damped (or an energy-conserving) system the envelope does not grow;
+        QUIET_GROWING_WINDOWS consecutive increases by QUIET_STEP_GROWTH, to
+        QUIET_TOTAL_GROWTH × the phase's smallest envelope, or a trend of ln(envelope) over
+        QUIET_TREND_WINDOWS windows above ln(QUIET_TREND_GROWTH) per window (slow growth), mean
+        energy is being created."""
+        if abs(sim.work - self._q_work) > 1e-9 * max(abs(sim.work), 1e-300):
+            self._quiet_reset(sim)
+            return
+        self._q_cur = max(self._q_cur, ke)
+        if sim.time < self._q_wend:
+            return
+        self._q_env.append(self._q_cur)
+        self._q_cur = 0.0
+        self._q_wend = sim.time + QUIET_WINDOW_TRANSITS * self.transit
+        env = self._q_env
+        k = QUIET_GROWING_WINDOWS
+        if len(env) <= k or env[-1] <= 1e-9 * abs(sim.work) + 1e-15:  # noise of a body at rest
+            return
+        growing = all(env[-i] > QUIET_STEP_GROWTH * env[-i - 1] for i in range(1, k + 1))
+        fast = growing and env[-1] > QUIET_TOTAL_GROWTH * min(env)
+        m = QUIET_TREND_WINDOWS
+        slow = (len(env) >= m and
+                np.polyfit(np.arange(m), np.log(env[-m:]), 1)[0] > np.log(QUIET_TREND_GROWTH))
+        if not (fast or slow):
+            return
+        g = env[-1] / min(env)
+        span = (sim.time - self._q_start) / self.transit
+        head = (f"kinetic energy grew {g:.1f}-fold over {span:.0f} wave transits while no "
+                f"external work entered (walls at rest), at step {sim.step_count}: energy is "
+                f"being created")
+        if self.nonlocal_on:
+            from .stability import STABLE_RESTITUTION, UNSTABLE_RESTITUTION, remedy, restitution_of
+
+            e = restitution_of(self.gamma)
+            raise EnergyCreationError(
+                f"{head} by the non-local bond law, whose forces derive from no potential and "
+                f"need damping: contact.restitution = {e:.3g} is above what was measured stable "
+                f"({STABLE_RESTITUTION}; unstable from {UNSTABLE_RESTITUTION}). To fix: "
+                f"{remedy()}")
+        raise InstabilityError(f"{head}: {self._advice(sim)}")
 
     def check(self, sim) -> None:
         p = sim.p
@@ -59,11 +133,23 @@ class Monitor:
         if self.e_floor is None:
             # a scale below which energies are noise: ½ m (plate speed)² summed, or 1e-12 J
             self.e_floor = max(1e-12, 0.5 * float(p.m.sum()) * float(np.max(np.abs(sim.walls.velocity), initial=0.0)) ** 2)
+        self._quiet(sim, ke)
         if ke > self.energy_factor * max(sim.work, 0.0) + 10.0 * self.e_floor:
             k = int(np.argmax(np.einsum("ij,ij->i", p.v, p.v) * p.m))
-            raise InstabilityError(f"kinetic energy {ke:.3g} J exceeds the work done {sim.work:.3g} J "
-                                   f"at step {sim.step_count} (fastest particle {k}): energy is being "
-                                   f"created, the run is unstable: {self._advice(sim)}")
+            msg = (f"kinetic energy {ke:.3g} J exceeds the work done {sim.work:.3g} J at step "
+                   f"{sim.step_count} (fastest particle {k}): energy is being created, the run "
+                   f"is unstable")
+            if self.nonlocal_on and self.gamma < 1.0:
+                from .stability import STABLE_RESTITUTION, restitution_of
+
+                e = restitution_of(self.gamma)
+                if e > STABLE_RESTITUTION:  # the law's flutter, not the time step
+                    from .stability import remedy
+                    raise EnergyCreationError(
+                        f"{msg}: contact.restitution = {e:.3g} is above what the non-local bond "
+                        f"law was measured stable with ({STABLE_RESTITUTION}). To fix: "
+                        f"{remedy()}")
+            raise InstabilityError(f"{msg}: {self._advice(sim)}")
         c = sim.contacts
         if c is not None and len(c):
             r = sim.p.r

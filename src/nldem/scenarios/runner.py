@@ -171,18 +171,26 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     to ``solver.unstable_retries`` times (the summary lists them under ``restarts``); a resumed
     run, or one out of retries, raises the InstabilityError.
     """
-    from ..errors import InstabilityError
+    from ..errors import EnergyCreationError, InstabilityError
+    from ..stability import damping_warning
 
     over = list(overrides or [])
     restarts = []
+    warnings = []
+    if not resume:
+        w = damping_warning(load_config(source, over))  # before any long computation
+        if w:
+            warnings.append(w)
+            if not quiet:
+                print(f"nldem: warning: {w}", file=sys.stderr)
     with _Signals() as signals:  # from here on, SIGINT/SIGTERM only set a flag
         while True:
             try:
                 summ = _run(source, over, out_dir, quiet, overwrite or bool(restarts),
                             checkpoint_every, resume, stop_after_steps, signals, history_every_s)
             except InstabilityError as exc:
-                if resume:
-                    raise
+                if resume or isinstance(exc, EnergyCreationError):
+                    raise  # a smaller time step cannot help the law's own energy creation
                 cfg = load_config(source, over)
                 sv = cfg["solver"]
                 if len(restarts) >= sv["unstable_retries"]:
@@ -196,8 +204,11 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
                     print(f"nldem: unstable ({exc}); starting again with {over[-1]}",
                           file=sys.stderr)
                 continue
-            if restarts:
-                summ["restarts"] = restarts
+            if restarts or warnings:
+                if restarts:
+                    summ["restarts"] = restarts
+                if warnings:
+                    summ["warnings"] = warnings
                 write_summary(Path(out_dir) / "summary.json", summ)
             return summ
 
