@@ -146,6 +146,28 @@ def test_wall_collision_restitution(e):
     assert u[1] / vt == pytest.approx(_tangential_restitution(e, NU), abs=TOL_E)
 
 
+@pytest.mark.xfail(strict=True, reason="Hertz law: c = 2γ√(m* k_tangent) with the linear law's "
+                   "γ(e) gives e_real = 0.262 / 0.466 / 0.783 for e = 0.3 / 0.5 / 0.8 "
+                   "(velocity independent); see docs/deviations.md")
+def test_hertz_pair_collision_restitution():
+    """With ``hertz=True`` the damping uses the tangent stiffness k = 2E*√(R*δ) in
+    c = 2γ(e)√(m* k) (contacts/_kernels.py). This damper (∝ δ^{1/4}) makes e independent of the
+    impact speed, but γ(e) is the linear spring-dashpot's: the realised restitution is not e.
+    Hand value: the e the law was given. Measured (v = 0.01, 0.1, 1 m/s alike): 0.466 for 0.5."""
+    e, v, R, m = 0.5, 0.1, 1e-3, 1e-5
+    law = LawOptions(restitution=e, hertz=True).table(Material(E, NU, RHO))
+    dt = 2e-9  # Hertz contact time 2.87 (m*²/(R* E*² v))^{1/5} = 1.2e-5 s: 5,900 steps
+    d = 2 * R + 20 * v * dt
+    p = _particles([[0.5 * d, 0, 0], [-0.5 * d, 0, 0]], [R, R], [m, m],
+                   v=[[-0.5 * v, 0, 0], [0.5 * v, 0, 0]])
+    cs = ContactSet(2, np.zeros(0, np.int64), np.zeros(0, np.int64), skin=R)
+    sim = Simulation(p, _no_bonds(), WallSet([], 2), law, dt, contacts=cs)
+    sim.run(15000)
+    assert np.linalg.norm(sim.p.x[0] - sim.p.x[1]) > 2 * R  # separated
+    # a 5,900-step contact: discretisation error ~1e-3 (as for the linear law)
+    assert (sim.p.v[0, 0] - sim.p.v[1, 0]) / v == pytest.approx(e, abs=TOL_E)
+
+
 # ------------------------------------------------------------------------------------------------
 # b. skin particles take an interior particle's tensor (DESIGN §1.4)
 
