@@ -284,7 +284,7 @@ def test_hertz_sphere_on_rigid_wall(delta):
     sim = Simulation(p, _no_bonds(), WallSet([wall], 1), _hertz_law(), dt)
     sim.step()
     estar = E / (1.0 - NU**2)                                    # 4.1667e10 Pa
-    fn = 4.0 / 3.0 * estar * math.sqrt(R) * delta**1.5          # 0.0784 / 2.484 / 19.87 N
+    fn = 4.0 / 3.0 * estar * math.sqrt(R) * delta**1.5          # 0.0786 / 2.485 / 19.88 N
     # hand values for δ = 1e-6 m: E* = 4.16667e10 Pa, √R = 0.0447214, δ^1.5 = 1e-9 → 2.48452 N
     if delta == 1e-6:
         assert fn == pytest.approx(2.48452, rel=1e-5)
