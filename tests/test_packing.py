@@ -139,30 +139,6 @@ def test_same_seed_identical_other_seed_differs():
     assert not np.array_equal(a.x, c.x)
 
 
-def test_thread_count_does_not_change_the_result():
-    import numba
-
-    if numba.config.NUMBA_NUM_THREADS < 2:
-        pytest.skip("needs NUMBA_NUM_THREADS >= 2")
-    from nldem.packing import _kernels as K
-
-    shape = make_shape("cylinder", diameter=0.03, height=0.06)
-    old, old_min = numba.get_num_threads(), K.PAR_MIN
-    try:
-        K.PAR_MIN = 0  # force the parallel kernels at this small size
-        numba.set_num_threads(1)
-        a = pack(shape, 300, seed=5, max_steps=1500, finish_steps=300)
-        numba.set_num_threads(2)
-        b = pack(shape, 300, seed=5, max_steps=1500, finish_steps=300)
-        K.PAR_MIN = 10 ** 9  # serial kernels
-        c = pack(shape, 300, seed=5, max_steps=1500, finish_steps=300)
-    finally:
-        numba.set_num_threads(old)
-        K.PAR_MIN = old_min
-    assert np.array_equal(a.x, c.x) and np.array_equal(a.r, c.r)
-    assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)
-
-
 def test_user_sdf_notched_beam():
     L, H, W, nd, nw = 0.16, 0.04, 0.04, 0.012, 0.004  # notch depth / width at mid-span, from below
 

@@ -1,0 +1,51 @@
+"""Issue 21, never silently: an undamped elastic specimen with the non-local law stops with a
+message about damping (not retried at a smaller step), a damped one and the undamped local law
+finish with the right modulus, and the config check warns before the run."""
+import json
+
+import pytest
+
+from nldem.errors import EnergyCreationError
+from nldem.io.config import load_config
+from nldem.scenarios.runner import run
+from nldem.stability import STABLE_RESTITUTION, damping_warning, restitution_of
+from nldem.material import damping_ratio
+
+SMALL = ["specimen.count=1000", "loading.hold=30", "output.vtk_frames=0", "output.plot=false"]
+
+
+def test_undamped_non_local_law_stops_with_a_message_about_damping(tmp_path):
+    # measured: the kinetic-energy envelope grows 4.6-fold over 8 wave transits of the hold
+    with pytest.raises(EnergyCreationError) as exc:
+        run("elastic", SMALL + ["contact.restitution=1.0"], out_dir=tmp_path / "a", quiet=True)
+    msg = str(exc.value)
+    assert "contact.restitution = 1" in msg and "smaller time step does not help" in msg
+    summ = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert summ["complete"] is False and "restarts" not in summ  # not retried at a smaller step
+
+
+@pytest.mark.parametrize("over,e_gpa,nu", [
+    (["contact.restitution=0.5"], 41.4, 0.193),  # measured 41.42 GPa, 0.1932 at 1,000 spheres
+    # the undamped local law conserves energy: it runs to the end (its E is the known miss)
+    (["contact.restitution=1.0", "bonds.poisson_term=false", "bonds.shear_term=false"], 31.6, 0.143),
+])
+def test_damped_or_local_law_runs_finish_with_their_modulus(tmp_path, over, e_gpa, nu):
+    s = run("elastic", SMALL + over, out_dir=tmp_path / "b", quiet=True)
+    assert s["young_modulus"] / 1e9 == pytest.approx(e_gpa, rel=0.02)
+    assert s["poisson_ratio"] == pytest.approx(nu, abs=0.005)
+    assert "warnings" not in s
+
+
+def test_config_check_warns_before_the_run():
+    def cfg(*over):
+        return load_config("elastic", list(over))
+
+    assert damping_warning(cfg()) is None  # e = 0, the paper's critical damping
+    assert damping_warning(cfg(f"contact.restitution={STABLE_RESTITUTION}")) is None
+    w = damping_warning(cfg("contact.restitution=0.8"))
+    assert w and "contact.restitution = 0.8" in w and "solver.local_damping" in w
+    assert damping_warning(cfg("contact.restitution=0.9", "solver.local_damping=0.1")) is None
+    assert damping_warning(cfg("contact.restitution=1.0", "bonds.poisson_term=false",
+                               "bonds.shear_term=false")) is None
+    for e in (0.1, 0.5, 0.9):  # the inverse of damping_ratio
+        assert restitution_of(damping_ratio(e)) == pytest.approx(e, rel=1e-12)
