@@ -61,15 +61,22 @@ STEP_SCRIPT = textwrap.dedent("""
     med = sorted(blocks)[len(blocks) // 2]
     p, b = sim.p, sim.b
     mem_p = sum(a.nbytes for a in p.arrays().values()) / p.n
-    # the simulation's own work arrays (damping, branch lengths, break records, ...)
-    work = [a for a in vars(sim).values() if isinstance(a, np.ndarray) and a.ndim]
-    work_b = sum(a.nbytes for a in work if a.shape[0] == b.nb) / b.nb
-    work_p = sum(a.nbytes for a in work if a.shape[0] == p.n) / p.n
+    if hasattr(b, "all_arrays"):
+        # state tables (nldem.state): checkpointed arrays are the state, the others (damping,
+        # branch lengths, break records, incidence lists, stress moments, ...) the work arrays
+        mem_b = sum(a.nbytes for a in b.arrays().values()) / b.nb
+        work_b = b.nbytes_per_bond() - mem_b
+        work_p = sum(a.nbytes for a in p.all_arrays().values()) / p.n - mem_p
+    else:  # before the state tables: the simulation's own work arrays
+        mem_b = b.nbytes_per_bond()
+        work = [a for a in vars(sim).values() if isinstance(a, np.ndarray) and a.ndim]
+        work_b = sum(a.nbytes for a in work if a.shape[0] == b.nb) / b.nb
+        work_p = sum(a.nbytes for a in work if a.shape[0] == p.n) / p.n
     print(json.dumps({"n": p.n, "bonds": b.nb, "steps": steps, "seconds": dt,
                       "s_per_step": dt / steps, "particle_steps_per_s": p.n * steps / dt,
                       "particle_steps_per_s_median": p.n * steps / med, "blocks": REPS,
                       "bond_steps_per_s": b.nb * steps / dt, "broken_fraction": sim.broken_bonds / b.nb,
-                      "bytes_per_particle": mem_p, "bytes_per_bond": b.nbytes_per_bond(),
+                      "bytes_per_particle": mem_p, "bytes_per_bond": mem_b,
                       "work_bytes_per_particle": work_p, "work_bytes_per_bond": work_b,
                       "build_s": t_build, "first_step_s": t_first,
                       "time_step": sim.dt}))

@@ -8,6 +8,12 @@ Conventions: the normal n points from j to i; a_i, a_j are the lengths from the 
 contact point (a_i + a_j = d for two spheres; a_j = 0 for a wall, whose contact point is on the
 plane); velocities are those of the contact point on i relative to the one on j; forces are
 those on i (j receives the opposite). A wall is "particle j" with infinite mass and no spin.
+
+Inlining: the functions that return flat tuples are inlined into the kernels at numba's IR level
+(``inline="always"``; without it the bond kernel was 11% slower, 3.70 against 3.33 ms at 12,000
+spheres); those that return nested tuples (``(d, n)``, ``(dvn, dvt)``, …) are not, since numba
+0.68's parfor array analysis fails on them inside ``prange`` ("Dimension mismatch"); LLVM inlines
+those.
 """
 from __future__ import annotations
 
@@ -34,7 +40,7 @@ def pair_frame(xi, xj):
     return d, (dxx * inv_d, dxy * inv_d, dxz * inv_d)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def cos_sin_small(a):
     """cos a, sin a; Taylor series to a⁸ / a⁹ below |a| = 0.01 rad (error < 1e-22; the per-step
     spin of a pair is ~1e-4 rad), math.cos / math.sin above."""
@@ -46,14 +52,14 @@ def cos_sin_small(a):
     return math.cos(a), math.sin(a)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def mean_spin(wi, wj, n, dt):
     """cos, sin of the pair's mean spin about n over the step, ½(ω_i + ω_j)·n Δt."""
     spin = 0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2], n[0], n[1], n[2]) * dt
     return cos_sin_small(spin)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def carry(h, o, n, cs, sn):
     """A history vector h carried into the new frame: the minimal rotation taking the old normal
     o onto n, then the pair's spin about n (cos, sin)."""
@@ -61,7 +67,7 @@ def carry(h, o, n, cs, sn):
     return rotate_about_cs(vx, vy, vz, n[0], n[1], n[2], cs, sn)
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def tangential_part(h, n):
     """h − (h·n) n: the part of h in the contact plane."""
     hn = dot(h[0], h[1], h[2], n[0], n[1], n[2])
@@ -82,7 +88,7 @@ def contact_velocity(vi, wi, vj, wj, n, ai, aj):
 
 
 # --------------------------------------------------------------------------- springs
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def spring_increment(h, k, u, dt):
     """Incremental spring: h − k u Δt, for a history force h [N], stiffness k [N/m] and the
     relative velocity u [m/s] it resists (the same for moments: [N m], [N m/rad], [rad/s])."""
@@ -108,7 +114,7 @@ def frictional_spring(h, kt, dvt, dt, fn, mu):
 
 
 # --------------------------------------------------------------------------- contact laws
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def hertz_mindlin(estar, gstar, rstar, ov):
     """Hertz–Mindlin: normal force (4/3) E* √R* δ^{3/2} [N], its tangent stiffness
     2 E* √(R* δ) [N/m] and the tangential stiffness 8 G* √(R* δ) [N/m], for overlap δ > 0."""
@@ -117,7 +123,7 @@ def hertz_mindlin(estar, gstar, rstar, ov):
 
 
 # --------------------------------------------------------------------------- damping
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def dashpot_coefficients(gamma, mstar, kn, kt):
     """Viscous coefficients [N s/m]: c_n = 2γ√(m* k_n), c_t = 2γ√((2/7) m* k_t) (2/7 m*: the
     tangential effective mass, :data:`TANGENTIAL_MASS`)."""
@@ -125,7 +131,7 @@ def dashpot_coefficients(gamma, mstar, kn, kt):
             2.0 * gamma * math.sqrt(TANGENTIAL_MASS * mstar * kt))
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def dashpot(cn, ct, dvn, dvt, n):
     """Viscous force on i [N]: −c_n Δv_n n − c_t Δv_t."""
     fn = -cn * dvn
@@ -143,11 +149,11 @@ def lever_torques(n, ai, aj, q):
 
 
 # --------------------------------------------------------------------------- small vector ops
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def add3(a, b):
     return a[0] + b[0], a[1] + b[1], a[2] + b[2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def scale3(s, a):
     return s * a[0], s * a[1], s * a[2]

@@ -14,7 +14,7 @@ from .._pair import clip_magnitude
 from .._vec import FASTMATH, dot
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def bond_tensor(si, sj):
     """σ_b = ½(σ_i + σ_j) (seed Eq. 5), six components each."""
     return (0.5 * (si[0] + sj[0]), 0.5 * (si[1] + sj[1]), 0.5 * (si[2] + sj[2]),
@@ -32,14 +32,14 @@ def traction(s, n):
     return (tx, ty, tz), snn, s[0] + s[1] + s[2] - snn
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def normal_force(kn, delta, nu_area, lateral):
     """F_n = k_n δ − ν A (σ'_t1t1 + σ'_t2t2) [N] (seed Eqs. 2–3; compression positive);
     ``nu_area`` = ν A [m²] (0 with the Poisson term off)."""
     return kn * delta - nu_area * lateral
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def extra_shear(area, tr, snn, n, t_old):
     """Extra shear force on i [N] (seed Eq. 6): F_x = T − F_t,old with T = −A (σ_b n)_t the
     tangential traction of σ_b on i's face (outward normal −n) and F_t,old the carried spring
@@ -52,7 +52,7 @@ def extra_shear(area, tr, snn, n, t_old):
     return p
 
 
-@njit(cache=True, fastmath=FASTMATH)
+@njit(cache=True, inline="always", fastmath=FASTMATH)
 def bending_twisting(m, dth, n, kb, ktw, coef):
     """Moment on i [N m], incremental: M − c_M (k_b Δθ_bend + k_tw Δθ_twist n) with
     Δθ = (ω_i − ω_j) Δt split into its part along n (twist) and across (bend)."""
