@@ -57,6 +57,8 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
     dt = S.dt
     nwall = wp.shape[0]
     nc = C.i.shape[0]
+    reac = W.reaction
+    reac_old = reac.copy()
     for k in range(nsteps):
         # 2 (tested first: a rebuild returns before anything of this step is done)
         if S.has_contacts and k > 0 and max_displacement_sq(P.x, S.xref) > S.half_skin_sq:
@@ -81,12 +83,16 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
             gather(P, C, False)
         # 7 walls and their reactions; the work of the walls on the specimen
         if nwall > 0:
+            for q in range(nwall):
+                for c in range(3):
+                    reac_old[q, c] = reac[q, c]
             wall_forces(P, W, law, dt)
-            wall_reactions_into(W.contact_force, W.reaction)
+            wall_reactions_into(W.contact_force, reac)
+            # trapezoidal in the force, as every work of nldem.energy
             pw = 0.0
             for q in range(nwall):
                 for c in range(3):
-                    pw += W.reaction[q, c] * wv[q, c]
+                    pw += 0.5 * (reac_old[q, c] + reac[q, c]) * wv[q, c]
             clock[1] -= pw * dt
         # 8 stress, 9 integrate
         finish_stress(P, S.max_magnitude)

@@ -157,3 +157,28 @@ def add3(a, b):
 @njit(cache=True, inline="always")
 def scale3(s, a):
     return s * a[0], s * a[1], s * a[2]
+
+
+# --------------------------------------------------------------------------- energy
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def body_power(f, ti, tj, vi, wi, vj, wj):
+    """Power [W] that a pair element's force f on i (−f on j) and torques ti on i, tj on j
+    deliver to the two bodies: f·(v_i − v_j) + t_i·ω_i + t_j·ω_j. The work done on the element
+    over a step is −½ Δt (P_old + P_new) with the step's velocities (trapezoidal in the force:
+    ½ k δ² for a linear spring)."""
+    return (f[0] * (vi[0] - vj[0]) + f[1] * (vi[1] - vj[1]) + f[2] * (vi[2] - vj[2])
+            + ti[0] * wi[0] + ti[1] * wi[1] + ti[2] * wi[2]
+            + tj[0] * wj[0] + tj[1] * wj[1] + tj[2] * wj[2])
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def spring_energy(f, k):
+    """½ |f|² / k [J]: the energy a linear spring of stiffness k [N/m] holds at force f [N]."""
+    if k <= 0.0:
+        return 0.0
+    return 0.5 * (f[0] * f[0] + f[1] * f[1] + f[2] * f[2]) / k
+
+
+@njit(cache=True, inline="always", fastmath=FASTMATH)
+def sub3(a, b):
+    return a[0] - b[0], a[1] - b[1], a[2] - b[2]

@@ -22,6 +22,8 @@ from .io.atomic import atomic_savez
 from .io.history import format_row, parse_row
 
 FORMAT = 1
+#: the walls' arrays a checkpoint keeps
+WALL_ARRAYS = ("point", "velocity", "displacement", "history", "contact_force", "elastic_force")
 
 
 class CheckpointError(NldemError):
@@ -32,7 +34,8 @@ def _scalars(obj, names):
     return {k: getattr(obj, k) for k in names if hasattr(obj, k)}
 
 
-SCENARIO_STATE = ("peak", "peak_time", "peak_step", "peak_strain", "held", "_last", "_last_strain")
+SCENARIO_STATE = ("peak", "peak_time", "peak_step", "peak_strain", "held", "_last", "_last_strain",
+                  "energy_wmax")
 
 
 def _history_text(rows: dict) -> str:
@@ -60,12 +63,12 @@ def save_checkpoint(path, sim, scenario, rows: dict, extra: dict | None = None) 
     for k, a in sim.b.arrays().items():
         arrays[f"b_{k}"] = a
     w = sim.walls
-    for k in ("point", "velocity", "displacement", "history", "contact_force"):
+    for k in WALL_ARRAYS:
         arrays[f"w_{k}"] = getattr(w, k)
     c = sim.contacts
     if c is not None:
-        for k in ("i", "j", "ft", "normal"):
-            arrays[f"c_{k}"] = getattr(c, k)
+        for k, a in c.arrays().items():
+            arrays[f"c_{k}"] = a
         arrays["c_xref"] = c.xref if c.xref is not None else np.zeros((0, 3))
     for k, a in sim.events.arrays().items():
         arrays[f"e_{k}"] = a
@@ -114,12 +117,13 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
 
     put(sim.p, "p_", list(sim.p.arrays()))
     put(sim.b, "b_", list(sim.b.arrays()))
-    put(sim.walls, "w_", ("point", "velocity", "displacement", "history", "contact_force"))
+    put(sim.walls, "w_", WALL_ARRAYS)
     c = sim.contacts
     if c is not None and "c_i" in arrays:
         c._alloc(arrays["c_i"].astype(np.int64), arrays["c_j"].astype(np.int64))
-        c.ft[:] = arrays["c_ft"]
-        c.normal[:] = arrays["c_normal"]
+        for k in c.arrays():
+            if k not in ("i", "j"):
+                getattr(c, k)[:] = arrays[f"c_{k}"]
         c.xref = arrays["c_xref"].copy() if len(arrays["c_xref"]) else None
         c.rebuilds = int(meta["rebuilds"])
     sim.refresh_constants()

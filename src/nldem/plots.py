@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import matplotlib
+import numpy as np
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -68,3 +69,32 @@ def damage_figure(x, r, damage, normal_axis=1, title="damage in the mid-plane", 
     fig.colorbar(coll, cax=cax, label="broken fraction of bonds")
     fig.tight_layout()
     return fig
+
+
+def energy_budget(history, path):
+    """The energy budget against time (nldem.energy), stacked: the stores (kinetic, bonds,
+    contacts) and the dissipations (viscous, local damping, friction, broken bonds) under the
+    external work drawn as a line; saved as a PNG at ``path`` (atomically). ``history``:
+    ``{column: array}`` with the ENERGY_COLUMNS of :mod:`nldem.scenarios.base`."""
+    t = np.asarray(history["time"]) * 1e3
+    parts = [("energy_kinetic", "kinetic"), ("energy_bonds", "intact bonds"),
+             ("energy_contacts", "contacts"), ("energy_viscous", "viscous damping"),
+             ("energy_local_damping", "local damping"), ("energy_friction", "friction"),
+             ("energy_broken", "broken bonds")]
+    parts = [(k, lab) for k, lab in parts if k in history and np.any(np.asarray(history[k]) != 0)]
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
+    if parts:
+        ax.stackplot(t, *[np.asarray(history[k]) for k, _ in parts],
+                     labels=[lab for _, lab in parts], alpha=0.8)
+    if "energy_external" in history:
+        ax.plot(t, history["energy_external"], color="k", lw=1.4, label="external work")
+    err = np.asarray(history.get("energy_balance_error", [np.nan]))
+    ax.set_title(f"energy budget (largest balance error {np.nanmax(err) if err.size else 0:.1e})")
+    ax.set_xlabel("time [ms]")
+    ax.set_ylabel("energy [J]")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)

@@ -118,6 +118,8 @@ class Simulation:
         self._no_contacts = None
         self._none_surface = None
         self._critical_time_step = None
+        #: kinetic energy at the first step [J] (nldem.energy: the budget's initial term)
+        self.energy_initial = 0.0
 
     def refresh_constants(self) -> None:
         """Recompute what is constant between steps from the state: the bonds' viscous
@@ -146,6 +148,8 @@ class Simulation:
     def step_reference(self) -> None:
         """Advance one time step with one Python call per kernel (the reference of
         :meth:`step`)."""
+        if self.step_count == 0:
+            self.energy_initial = self.kinetic_energy()
         self.walls.move(self.dt)                                       # 1
         self.compute_forces()                                          # 2-8
         symplectic_euler(self.p.kernel(), self.dt, self.local_damping, self.gravity)  # 9
@@ -167,7 +171,7 @@ class Simulation:
         if len(w):                                                     # 7
             wall_forces(P, w.kernel(), self.law, dt)
             reac = w.reactions()
-            self.work -= float(np.sum(reac * w.velocity)) * dt
+            self.work -= float(np.sum(0.5 * (w.reaction + reac) * w.velocity)) * dt
             w.reaction[:] = reac
         finish_stress(P, self.max_magnitude)                           # 8
 
@@ -184,6 +188,7 @@ class Simulation:
             # normal force of the last step on the bond (> 0 compression, < 0 tension)
             fn = np.einsum("ij,ij->i", b.force[newly], b.normal[newly])
             ps = bond_principal_stresses(b.i[newly], b.j[newly], self.p.sigma)
+            b.brk_energy[newly] = b.energy[newly]
             self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps)
 
     # ------------------------------------------------------------------ running
@@ -228,6 +233,8 @@ class Simulation:
         from ._advance import REBUILD, advance
 
         left = int(nsteps)
+        if self.step_count == 0 and left > 0:
+            self.energy_initial = self.kinetic_energy()
         surf, check = self._surface()
         cs = self._contact_set()
         P, B, W = self.p.kernel(), self.b.kernel(), self.walls.kernel()
@@ -272,7 +279,14 @@ class Simulation:
         self.walls.reaction[:] = value
 
     def kinetic_energy(self) -> float:
+        """½ Σ (m v² + I ω²) [J] of the current velocities."""
         return float(kinetic_energy(self.p.v, self.p.w, self.p.m, self.p.inertia))
+
+    def energy(self) -> dict:
+        """The energy budget so far (:func:`nldem.energy.budget`)."""
+        from .energy import budget
+
+        return budget(self)
 
     @property
     def broken_bonds(self) -> int:

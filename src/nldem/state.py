@@ -163,6 +163,20 @@ class ParticleState(ArrayState):
               "interior neighbour on the skin)", default=lambda s, n: np.arange(n, dtype=IDX)),
         Field("x0", F8, (3,), "reference (initial) position [m]",
               default=lambda s, n: s.x.copy()),
+        # energy accounting (nldem.energy): cumulative per particle [J]
+        Field("ke", F8, (), "kinetic energy of the last step, ½ m v⁻·v⁺ + ½ I ω⁻·ω⁺ [J] "
+              "(v⁻, v⁺: the velocities before and after it: the leapfrog measure the balance "
+              "closes with)"),
+        Field("w_contact", F8, (), "work done on unbonded contacts and wall contacts touching "
+              "the particle, half of each pair's [J]"),
+        Field("d_friction", F8, (), "energy dissipated by Coulomb sliding at its contacts [J]"),
+        Field("d_viscous", F8, (), "energy dissipated by viscous damping at its contacts and "
+              "bonds, and by the implicit part of the integrator [J]"),
+        Field("d_local", F8, (), "energy dissipated by local (Cundall) damping [J]"),
+        Field("w_body", F8, (), "work of body forces (gravity) on it [J]"),
+        Field("f_loc", F8, (6,), "local damping force [N] and torque [N m] of the last step"),
+        Field("f_imp", F8, (6,), "implicit damping correction force [N] and torque [N m] of "
+              "the last step"),
         # work arrays of one step (rebuilt every step: not checkpointed)
         Field("sraw", F8, (3, 3), "Σ F⊗l of the step, before /V and symmetrisation [N m]",
               checkpoint=False),
@@ -211,12 +225,18 @@ class BondState(ArrayState):
         # constants and work arrays (rebuilt: not checkpointed)
         Field("cbond", F8, (2,), "viscous coefficients (c_n, c_t) [N s/m], constant",
               checkpoint=False),
-        Field("fdamp", F8, (3,), "damping force on i of the step [N]", checkpoint=False),
+        Field("fdamp", F8, (3,), "damping force on i of the last step [N]"),
         Field("cdamp", F8, (2,), "damping coefficients in force this step [N s/m]",
               checkpoint=False),
-        Field("branch", F8, (), "a_i, centre of i to the contact point [m]", checkpoint=False),
-        Field("dist", F8, (), "centre distance d of the step [m]", checkpoint=False,
+        Field("branch", F8, (), "a_i, centre of i to the contact point [m]"),
+        Field("dist", F8, (), "centre distance d of the step [m]",
               default=lambda s, n: s.d0.copy()),
+        Field("energy", F8, (), "elastic work done on the bond [J] (½ k δ² for a local linear "
+              "bond); after it broke, plus its work as a contact"),
+        Field("brk_energy", F8, (), "the bond's elastic work when it broke: the energy its "
+              "break released [J]"),
+        Field("dw", F8, (3,), "this step's (contact work, friction, viscous dissipation) [J], "
+              "gathered half to each particle", checkpoint=False),
         # break records of the compiled loop (see nldem._advance); moved into the event log
         Field("brk_step", I8, (), "step at which the bond broke, −1 while intact",
               checkpoint=False, default=lambda s, n: np.full(n, -1, dtype=IDX)),
@@ -260,13 +280,15 @@ class ContactArrays(ArrayState):
         Field("j", I8, (), "second particle", required=True),
         Field("ft", F8, (3,), "tangential spring force on i [N] (history)"),
         Field("normal", F8, (3,), "unit normal of the last evaluation, from j to i"),
-        Field("force", F8, (3,), "elastic force on i [N]", checkpoint=False),
-        Field("fdamp", F8, (3,), "damping force on i [N]", checkpoint=False),
+        Field("force", F8, (3,), "elastic force on i [N]"),
+        Field("fdamp", F8, (3,), "damping force on i [N]"),
         Field("cdamp", F8, (2,), "damping coefficients (c_n, c_t) [N s/m]", checkpoint=False),
-        Field("torque_i", F8, (3,), "torque on i [N m]", checkpoint=False),
-        Field("torque_j", F8, (3,), "torque on j [N m]", checkpoint=False),
-        Field("branch", F8, (), "a_i, centre of i to the contact point [m]", checkpoint=False),
-        Field("dist", F8, (), "centre distance [m]", checkpoint=False),
+        Field("torque_i", F8, (3,), "torque on i [N m]"),
+        Field("torque_j", F8, (3,), "torque on j [N m]"),
+        Field("branch", F8, (), "a_i, centre of i to the contact point [m]"),
+        Field("dist", F8, (), "centre distance [m]"),
+        Field("dw", F8, (3,), "this step's (contact work, friction, viscous dissipation) [J]",
+              checkpoint=False),
     )
 
     EXTRA_KERNEL = BondState.EXTRA_KERNEL[:2]
@@ -280,8 +302,9 @@ class ContactArrays(ArrayState):
 
 class WallArrays(ArrayState):
     """Per-wall arrays (``[nw, …]``), and in the kernel view the per-particle contact arrays
-    ``history`` (tangential spring force [N]) and ``contact_force`` (force of wall k on
-    particle i [N]), ``[n, nw, 3]`` (set by :class:`nldem.walls.plane.WallSet`)."""
+    ``history`` (tangential spring force [N]), ``contact_force`` (force of wall k on particle
+    i [N]) and its elastic part ``elastic_force`` [N], ``[n, nw, 3]`` (set by
+    :class:`nldem.walls.plane.WallSet`)."""
 
     FIELDS = (
         Field("point", F8, (3,), "a point of the plane [m] (the centre of a disc/annulus)",
@@ -296,7 +319,8 @@ class WallArrays(ArrayState):
               checkpoint=False),
     )
     EXTRA_KERNEL = (("history", types.float64[:, :, ::1]),
-                    ("contact_force", types.float64[:, :, ::1]))
+                    ("contact_force", types.float64[:, :, ::1]),
+                    ("elastic_force", types.float64[:, :, ::1]))
 
 
 #: the loop's scalars and small arrays, one structure (see nldem._advance)

@@ -33,8 +33,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._pair import (TANGENTIAL_MASS, add3, carry, contact_velocity, dashpot, frictional_spring,
-                     lever_torques, mean_spin, pair_frame, spring_increment, tangential_part)
+from .._pair import (TANGENTIAL_MASS, add3, body_power, carry, contact_velocity, dashpot,
+                     frictional_spring, lever_torques, mean_spin, pair_frame, spring_energy,
+                     spring_increment, tangential_part)
 from .._vec import FASTMATH, row3, store3
 from ..assembly._kernels import store_interaction
 from ..material import BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
@@ -82,6 +83,9 @@ def bond_forces(P, B, law, dt):
     cdamp = B.cdamp
     torque_i = B.torque_i
     torque_j = B.torque_j
+    energy = B.energy
+    brk_energy = B.brk_energy
+    dw = B.dw
     nu = law[NU]
     poisson = law[POISSON_ON]
     shear = law[SHEAR_ON]
@@ -94,17 +98,28 @@ def bond_forces(P, B, law, dt):
         j = B.j[b]
         wi = row3(w, i)
         wj = row3(w, j)
+        vi = row3(v, i)
+        vj = row3(v, j)
         d, n = pair_frame(row3(x, i), row3(x, j))
         # carry the histories into the new frame: minimal rotation of the normal, then the mean
         # spin of the pair about the normal
         o = row3(normal, b)
+        # the last step's forces on the bodies, with this step's velocities: the work of the
+        # step, trapezoidal in the force (nldem.energy)
+        ft_prev = row3(b_ft, b)
+        ai_old = branch[b]
+        fd_old = row3(fdamp, b)
+        tdi_old, tdj_old = lever_torques(o, ai_old, dist[b] - ai_old, tangential_part(fd_old, o))
+        p_all_old = body_power(add3(row3(force, b), fd_old), row3(torque_i, b),
+                               row3(torque_j, b), vi, wi, vj, wj)
+        p_d_old = body_power(fd_old, tdi_old, tdj_old, vi, wi, vj, wj)
         cs, sn = mean_spin(wi, wj, n, dt)
         t_old = tangential_part(carry(row3(b_ft, b), o, n, cs, sn), n)
         m_old = carry(row3(b_moment, b), o, n, cs, sn)
         # branch lengths: centre to the mid-gap point
         ai = 0.5 * (d + r[i] - r[j])
         aj = d - ai
-        dvn, dvt = contact_velocity(row3(v, i), wi, row3(v, j), wj, n, ai, aj)
+        dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, aj)
         delta = B.d0[b] - d
         a = B.area[b]
         tr, snn, lateral = traction(bond_tensor(six(sigma, i), six(sigma, j)), n)
@@ -112,6 +127,7 @@ def bond_forces(P, B, law, dt):
         ct = B.cbond[b, 1]
         fx = (0.0, 0.0, 0.0)
         mom = (0.0, 0.0, 0.0)
+        sliding = False
         if B.intact[b] == 1:
             fn = normal_force(B.kn[b], delta, poisson * nu * a, lateral)
             ft = spring_increment(t_old, B.kt[b], dvt, dt)
@@ -140,6 +156,30 @@ def bond_forces(P, B, law, dt):
              ft[2] - ct * dvt[2] + shear_torque * fx[2])
         ti, tj = lever_torques(n, ai, aj, q)
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), add3(ft, fx))
+        ti = add3(ti, mom)
+        tj = (tj[0] - mom[0], tj[1] - mom[1], tj[2] - mom[2])
+        # energy: elastic work on the bond, viscous dissipation, friction of a sliding contact
+        tdi, tdj = lever_torques(n, ai, aj, (-ct * dvt[0], -ct * dvt[1], -ct * dvt[2]))
+        p_d = body_power(fd, tdi, tdj, vi, wi, vj, wj)
+        p_all = body_power(add3(elastic, fd), ti, tj, vi, wi, vj, wj)
+        w_el = -0.5 * dt * (p_all_old - p_d_old + p_all - p_d)
+        # a bond broken at this step's check (its work still equals what was recorded then):
+        # as a contact it goes on holding ½ F_n²/k_n + ½ |F_t|²/k_t of that energy, which its
+        # break therefore did not release; the drop of its tangential spring to the Coulomb
+        # cap is part of the release, not friction
+        just_broke = B.intact[b] == 0 and energy[b] == brk_energy[b]
+        if just_broke:
+            brk_energy[b] -= spring_energy((fn, 0.0, 0.0), B.kn[b]) + spring_energy(ft, B.kt[b])
+        energy[b] += w_el
+        fric = 0.0
+        if sliding and not just_broke:  # the tangential spring's work beyond what it holds
+            li_old, lj_old = lever_torques(o, ai_old, dist[b] - ai_old, ft_prev)
+            li, lj = lever_torques(n, ai, aj, ft)
+            w_t = -0.5 * dt * (body_power(ft_prev, li_old, lj_old, vi, wi, vj, wj)
+                               + body_power(ft, li, lj, vi, wi, vj, wj))
+            fric = w_t - (spring_energy(ft, B.kt[b]) - spring_energy(ft_prev, B.kt[b]))
+        dw[b, 0] = 0.0
+        dw[b, 1] = fric
+        dw[b, 2] = -0.5 * dt * (p_d_old + p_d)
         store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
-                          b, n, ai, d, elastic, fd, cn, ct, add3(ti, mom),
-                          (tj[0] - mom[0], tj[1] - mom[1], tj[2] - mom[2]))
+                          b, n, ai, d, elastic, fd, cn, ct, ti, tj)

@@ -2,7 +2,7 @@
 displacement since the last build exceeds half the skin distance (DESIGN §1.10, step 2).
 
 Bonded pairs (intact or broken) are excluded: the bond kernel handles them. On a rebuild the
-tangential-spring history of every pair still in the list is carried over.
+state of every pair still in the list (spring history, last forces) is carried over.
 """
 from __future__ import annotations
 
@@ -45,14 +45,15 @@ class ContactSet(ContactArrays):
             free = self.bond_keys[pos] != keys
             ci, cj, keys = ci[free], cj[free], keys[free]
         old_keys = self.i * self.n + self.j
-        old_ft, old_nrm = self.ft, self.normal
+        old = self.arrays()  # the per-pair state (histories, last forces for the energy sums)
         self._alloc(ci.astype(IDX), cj.astype(IDX))
         if len(old_keys) and len(keys):
             pos = np.searchsorted(old_keys, keys)  # old keys are sorted (pairs sorted by i, j)
             pos = np.minimum(pos, len(old_keys) - 1)
             same = old_keys[pos] == keys
-            self.ft[same] = old_ft[pos[same]]
-            self.normal[same] = old_nrm[pos[same]]
+            for name, a in old.items():
+                if name not in ("i", "j"):
+                    getattr(self, name)[same] = a[pos[same]]
         self.xref = x.copy()
         self.rebuilds += 1
 

@@ -82,7 +82,8 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     """The break check of the compiled time loop: like :func:`check_kernel`, but it also breaks
     the bonds (B.intact[b] = 0) and records, per newly broken bond b, B.brk_step[b] = step, the
     midpoint B.brk_mid[b] [m], the normal force of the step before B.brk_fn[b] = F_b·n_b [N]
-    (compression > 0) and the principal stresses B.brk_ps[b] [Pa]. Returns how many broke.
+    (compression > 0), the principal stresses B.brk_ps[b] [Pa] and the elastic work it held,
+    B.brk_energy[b] = B.energy[b] [J] (what its break releases). Returns how many broke.
 
     convex: f is convex in σ, and P.fp, P.sp hold :func:`particle_yield` of this step's tensors
     (fp_i ≥ f(σ_i)). Then f(σ_b) ≤ ½(f(σ_i) + f(σ_j)) ≤ ½(fp_i + fp_j) (Jensen), so a bond with
@@ -103,6 +104,8 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     brk_mid = B.brk_mid
     brk_fn = B.brk_fn
     brk_ps = B.brk_ps
+    brk_energy = B.brk_energy
+    energy = B.energy
     count = 0
     for b in prange(bi.shape[0]):
         if intact[b] == 0:
@@ -128,5 +131,6 @@ def break_bonds(P, B, params, fn, bound, convex, step):
             brk_ps[b, 0] = s1
             brk_ps[b, 1] = s2
             brk_ps[b, 2] = s3
+            brk_energy[b] = energy[b]
             count += 1
     return count

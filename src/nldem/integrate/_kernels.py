@@ -60,7 +60,13 @@ def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def symplectic_euler(P, dt, alpha, gravity):
     """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
-    local damping, gravity: body acceleration [m/s²], [3]."""
+    local damping, gravity: body acceleration [m/s²], [3].
+
+    Energy (nldem.energy): the work of the forces this kernel adds — local damping, the
+    implicit part of the damping (the applied force m a minus the explicit total) and gravity —
+    over the step's displacement v Δt, trapezoidal with the last step's (P.f_loc, P.f_imp),
+    into P.d_local, P.d_viscous, P.w_body; and P.ke = ½ m v·v⁺ + ½ I ω·ω⁺ (the kinetic energy
+    the leapfrog reading of this scheme conserves with the trapezoidal works)."""
     x = P.x
     v = P.v
     w = P.w
@@ -70,6 +76,12 @@ def symplectic_euler(P, dt, alpha, gravity):
     inertia = P.inertia
     dmat = P.dmat
     rmat = P.rmat
+    ke = P.ke
+    d_local = P.d_local
+    d_viscous = P.d_viscous
+    w_body = P.w_body
+    f_loc = P.f_loc
+    f_imp = P.f_imp
     n = x.shape[0]
     for i in prange(n):
         fx = f[i, 0] + m[i] * gravity[0]
@@ -78,6 +90,7 @@ def symplectic_euler(P, dt, alpha, gravity):
         tx = t[i, 0]
         ty = t[i, 1]
         tz = t[i, 2]
+        f0x, f0y, f0z, t0x, t0y, t0z = fx, fy, fz, tx, ty, tz
         if alpha != 0.0:
             fx -= alpha * abs(fx) * math.copysign(1.0, v[i, 0]) if v[i, 0] != 0.0 else 0.0
             fy -= alpha * abs(fy) * math.copysign(1.0, v[i, 1]) if v[i, 1] != 0.0 else 0.0
@@ -93,12 +106,39 @@ def symplectic_euler(P, dt, alpha, gravity):
                                      rmat[i, 3], rmat[i, 4], rmat[i, 5])
         bx, by, bz = _solve_sym(inertia[i], tr * rmat[i, 0], tr * rmat[i, 1], tr * rmat[i, 2],
                                 tr * rmat[i, 3], tr * rmat[i, 4], tr * rmat[i, 5], tx, ty, tz)
+        # energy of the forces added here, over this step's displacement v Δt
+        vx, vy, vz, wx, wy, wz = v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2]
+        loc0, loc1, loc2 = fx - f0x, fy - f0y, fz - f0z
+        loc3, loc4, loc5 = tx - t0x, ty - t0y, tz - t0z
+        imp0, imp1, imp2 = m[i] * ax - fx, m[i] * ay - fy, m[i] * az - fz
+        imp3, imp4, imp5 = inertia[i] * bx - tx, inertia[i] * by - ty, inertia[i] * bz - tz
+        d_local[i] -= 0.5 * dt * ((f_loc[i, 0] + loc0) * vx + (f_loc[i, 1] + loc1) * vy
+                                  + (f_loc[i, 2] + loc2) * vz + (f_loc[i, 3] + loc3) * wx
+                                  + (f_loc[i, 4] + loc4) * wy + (f_loc[i, 5] + loc5) * wz)
+        d_viscous[i] -= 0.5 * dt * ((f_imp[i, 0] + imp0) * vx + (f_imp[i, 1] + imp1) * vy
+                                    + (f_imp[i, 2] + imp2) * vz + (f_imp[i, 3] + imp3) * wx
+                                    + (f_imp[i, 4] + imp4) * wy + (f_imp[i, 5] + imp5) * wz)
+        w_body[i] += m[i] * (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt
+        f_loc[i, 0] = loc0
+        f_loc[i, 1] = loc1
+        f_loc[i, 2] = loc2
+        f_loc[i, 3] = loc3
+        f_loc[i, 4] = loc4
+        f_loc[i, 5] = loc5
+        f_imp[i, 0] = imp0
+        f_imp[i, 1] = imp1
+        f_imp[i, 2] = imp2
+        f_imp[i, 3] = imp3
+        f_imp[i, 4] = imp4
+        f_imp[i, 5] = imp5
         v[i, 0] += ax * dt
         v[i, 1] += ay * dt
         v[i, 2] += az * dt
         w[i, 0] += bx * dt
         w[i, 1] += by * dt
         w[i, 2] += bz * dt
+        ke[i] = 0.5 * (m[i] * (vx * v[i, 0] + vy * v[i, 1] + vz * v[i, 2])
+                       + inertia[i] * (wx * w[i, 0] + wy * w[i, 1] + wz * w[i, 2]))
         x[i, 0] += v[i, 0] * dt
         x[i, 1] += v[i, 1] * dt
         x[i, 2] += v[i, 2] * dt

@@ -4,7 +4,8 @@ A scenario is a small object with hooks; :func:`nldem.scenarios.runner.run` driv
 
 * ``walls(specimen)``: the rigid walls and their initial velocities;
 * ``start(sim)``: anything to set after the Simulation exists;
-* ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps;
+* ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps; the
+  runner adds the energy budget (``ENERGY_COLUMNS``, appended to every scenario's ``columns``);
 * ``should_stop(sim, history)``: the stop rule;
 * ``summarize(sim, history)``: the scenario's figures for ``summary.json``;
 * ``plot(sim, history, path)``: the PNG of the curve at ``path`` (and any other figure of the
@@ -18,12 +19,40 @@ from __future__ import annotations
 import numpy as np
 
 
+#: energy columns every scenario's history gets after its own (nldem.energy)
+ENERGY_COLUMNS = ("energy_external", "energy_kinetic", "energy_bonds", "energy_contacts",
+                  "energy_viscous", "energy_local_damping", "energy_friction", "energy_broken",
+                  "energy_balance_error")
+
+
 class Scenario:
     name = "base"
-    columns: tuple[str, ...] = ("step", "time")
+    columns: tuple[str, ...] = ("step", "time") + ENERGY_COLUMNS
+
+    def __init_subclass__(cls, **kw):
+        super().__init_subclass__(**kw)
+        own = cls.__dict__.get("columns")
+        if own is not None and not set(ENERGY_COLUMNS) <= set(own):
+            cls.columns = tuple(own) + ENERGY_COLUMNS
 
     def __init__(self, cfg):
         self.cfg = cfg
+        self.energy_wmax = 0.0  # largest |external work| so far [J]
+
+    def history_row(self, sim) -> dict:
+        """The scenario's :meth:`record` with the energy budget (ENERGY_COLUMNS) beside it."""
+        row = self.record(sim)
+        row.update(self.energy(sim))
+        return row
+
+    def energy(self, sim) -> dict:
+        """The energy terms of :func:`nldem.energy.budget` [J] and ``energy_balance_error``:
+        |residual| / max |W_ext| over the rows so far (0 before any external work)."""
+        e = sim.energy()
+        self.energy_wmax = max(self.energy_wmax, abs(e["energy_external"]))
+        res = e.pop("energy_residual")
+        e["energy_balance_error"] = abs(res) / self.energy_wmax if self.energy_wmax > 0 else 0.0
+        return e
 
     # hooks ---------------------------------------------------------------
     def walls(self, specimen, packing):

@@ -151,6 +151,7 @@ def _common_summary(scen, sim, spec, dt_crit, wall, setup_s, threads, complete=T
         "area_scale": spec.area_scale, "paper_volume_fraction": spec.paper_volume_fraction,
         "memory_per_bond_bytes": b.nbytes_per_bond(),
         "ejected_particles": int(ejected),
+        **scen.energy(sim),
     }
 
 
@@ -335,7 +336,7 @@ def _record(st: _RunState, t0: float) -> dict:
     sim, scen = st.sim, st.scen
     sim.run(st.every)
     st.steps_this_run += st.every
-    row = scen.record(sim)
+    row = scen.history_row(sim)
     if getattr(scen, "peak_step", None) == sim.step_count:
         st.peak_wall = time.perf_counter() - t0
     st.hist.append(row)
@@ -425,7 +426,10 @@ def _finish(st: _RunState) -> dict:
         summary["wall_time_to_peak_s"] = st.peak_wall
     summary.update(scen.summarize(sim, history))
     if st.cfg["output"]["plot"]:
+        from ..plots import energy_budget
+
         scen.plot(sim, history, out / f"{scen.name}.png")
+        energy_budget(history, out / f"{scen.name}_energy.png")
     if len(sim.events):
         from ..io.atomic import atomic_savez
 

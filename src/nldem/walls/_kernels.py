@@ -17,11 +17,18 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .._pair import (add3, contact_velocity, dashpot, dashpot_coefficients, frictional_spring,
-                     hertz_mindlin, lever_torques, tangential_part)
-from .._vec import FASTMATH, dot, row3
+from .._pair import (add3, body_power, contact_velocity, dashpot, dashpot_coefficients,
+                     frictional_spring, hertz_mindlin, lever_torques, spring_energy, sub3,
+                     tangential_part)
+from .._vec import FASTMATH, cross, dot, row3
 from ..assembly._kernels import add_damping
 from ..material import GAMMA, HERTZ, NU, SHEAR_MOD, YOUNG
+
+
+@njit(cache=True, inline="always")
+def cross3(a, b):
+    """a × b of two 3-tuples."""
+    return cross(a[0], a[1], a[2], b[0], b[1], b[2])
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
@@ -46,7 +53,12 @@ def wall_forces(P, W, law, dt):
     wrad = W.radii
     ftw = W.history
     fw = W.contact_force
+    fe = W.elastic_force
+    w_contact = P.w_contact
+    d_friction = P.d_friction
+    d_viscous = P.d_viscous
     nwall = wp.shape[0]
+    zero = (0.0, 0.0, 0.0)
     young = law[YOUNG]
     gmod = law[SHEAR_MOD]
     nu = law[NU]
@@ -65,10 +77,27 @@ def wall_forces(P, W, law, dt):
                 rho = math.sqrt(qx * qx + qy * qy + qz * qz)
                 if rho < wrad[k, 0] or rho > wrad[k, 1]:
                     ov = 0.0
-            if ov <= 0.0:
+            # the last step's force, with this step's velocities: the work of the step,
+            # trapezoidal in the force (nldem.energy); torques from the lever l = −n h
+            g_old = (fw[i, k, 0], fw[i, k, 1], fw[i, k, 2])
+            was_on = g_old[0] != 0.0 or g_old[1] != 0.0 or g_old[2] != 0.0
+            if ov <= 0.0 and not was_on:
+                continue  # apart now and before: every array of the pair is zero already
+            vi = row3(v, i)
+            wi = row3(w, i)
+            vw = row3(wv, k)
+            l = (-n[0] * h, -n[1] * h, -n[2] * h)
+            e_old = (fe[i, k, 0], fe[i, k, 1], fe[i, k, 2])
+            d_old = sub3(g_old, e_old)
+            p_e_old = body_power(e_old, cross3(l, e_old), zero, vi, wi, vw, zero)
+            p_d_old = body_power(d_old, cross3(l, d_old), zero, vi, wi, vw, zero)
+            if ov <= 0.0:  # it opened during the step: half the work of its last force
+                w_contact[i] += -0.5 * dt * p_e_old
+                d_viscous[i] += -0.5 * dt * p_d_old
                 for c in range(3):
                     ftw[i, k, c] = 0.0
                     fw[i, k, c] = 0.0
+                    fe[i, k, c] = 0.0
                 continue
             if hertz != 0.0:
                 fn, kn, kt = hertz_mindlin(young / (1.0 - nu * nu), gmod / (2.0 - nu), r[i], ov)
@@ -76,23 +105,33 @@ def wall_forces(P, W, law, dt):
                 kn = young * math.pi * r[i]
                 fn = kn * ov
                 kt = kn * gmod / young
-            dvn, dvt = contact_velocity(row3(v, i), row3(w, i), row3(wv, k), (0.0, 0.0, 0.0), n,
-                                        h, 0.0)
+            dvn, dvt = contact_velocity(vi, wi, vw, zero, n, h, 0.0)
             cn, ct = dashpot_coefficients(gamma, m[i], kn, kt)
             # spring history, kept in the (fixed) wall plane
-            hist = tangential_part((ftw[i, k, 0], ftw[i, k, 1], ftw[i, k, 2]), n)
+            ft_prev = (ftw[i, k, 0], ftw[i, k, 1], ftw[i, k, 2])
+            hist = tangential_part(ft_prev, n)
             ft, sliding = frictional_spring(hist, kt, dvt, dt, fn, wmu[k])
             if sliding:
                 ct = 0.0
             e = add3((fn * n[0], fn * n[1], fn * n[2]), ft)
             # no clamp of the dashpot (see the contact kernel)
-            g = add3(e, dashpot(cn, ct, dvn, dvt, n))
+            fd = dashpot(cn, ct, dvn, dvt, n)
+            g = add3(e, fd)
             ti, _ = lever_torques(n, h, 0.0, (ft[0] - ct * dvt[0], ft[1] - ct * dvt[1],
                                               ft[2] - ct * dvt[2]))
-            l = (-n[0] * h, -n[1] * h, -n[2] * h)
+            # energy: work on the contact, viscous dissipation, friction when sliding
+            p_e = body_power(e, cross3(l, e), zero, vi, wi, vw, zero)
+            p_d = body_power(fd, cross3(l, fd), zero, vi, wi, vw, zero)
+            w_contact[i] += -0.5 * dt * (p_e_old + p_e)
+            d_viscous[i] += -0.5 * dt * (p_d_old + p_d)
+            if sliding:
+                w_t = -0.5 * dt * (body_power(ft_prev, cross3(l, ft_prev), zero, vi, wi, vw, zero)
+                                   + body_power(ft, cross3(l, ft), zero, vi, wi, vw, zero))
+                d_friction[i] += w_t - (spring_energy(ft, kt) - spring_energy(ft_prev, kt))
             for c in range(3):
                 ftw[i, k, c] = ft[c]
                 fw[i, k, c] = g[c]
+                fe[i, k, c] = e[c]
                 f[i, c] += g[c]
                 t[i, c] += ti[c]
                 for e2 in range(3):

@@ -51,6 +51,7 @@ class WallSet(WallArrays):
                            dtype=np.float64).reshape(nw, 2))
         self.history = np.zeros((n_particles, nw, 3))
         self.contact_force = np.zeros((n_particles, nw, 3))
+        self.elastic_force = np.zeros((n_particles, nw, 3))
 
     def __len__(self) -> int:
         return len(self.walls)
