@@ -7,6 +7,12 @@ Types: ``bool``, ``int``, ``float`` (ints accepted and converted), ``str``, ``Fl
 user parameters). Bools are never accepted for numbers, nor numbers for bools.
 Floats must be finite; ints must fit in int64.
 
+Every field has a ``unit``: an SI unit (``"Pa"``, ``"m/s"``, ``"kg/m^3"``, ``"deg"`` for
+angles) or ``"-"`` (:data:`DIMENSIONLESS`: a ratio, a count, a flag, a name or a path), or
+:data:`PER_PARAMETER` (a table whose entries each have their own unit). These two are for the
+reference (``nldem keys``, ``docs/config.md``) only: messages show no unit for them, exactly as
+for a field without one.
+
 ``Field.validate(key, value)`` returns the normalised value or raises ``ConfigError`` with a
 message that names the key, the bad value and what was expected, e.g.
 ``loading.velocity = -0.1: must be > 0 m/s``.
@@ -21,6 +27,11 @@ from typing import Any
 from nldem.errors import ConfigError
 
 _INT64_MAX = 2**63 - 1
+
+#: the unit of a dimensionless quantity, a count, a flag, a name or a path
+DIMENSIONLESS = "-"
+#: the unit of a table of parameters that each have their own (``failure.params``)
+PER_PARAMETER = "per parameter"
 
 
 class FloatList:
@@ -76,6 +87,12 @@ class Field:
     doc: str = ""
 
     # ---- descriptions -------------------------------------------------------------------
+    @property
+    def message_unit(self) -> str:
+        """The unit as messages show it: ``""`` for :data:`DIMENSIONLESS` and
+        :data:`PER_PARAMETER` (reference-only units)."""
+        return "" if self.unit in (DIMENSIONLESS, PER_PARAMETER) else self.unit
+
     def type_name(self) -> str:
         t = self.type
         if t is bool:
@@ -94,7 +111,7 @@ class Field:
 
     def range_text(self) -> str:
         """e.g. '> 0 m/s', 'in [0, 0.5)', '' when unconstrained."""
-        unit = f" {self.unit}" if self.unit else ""
+        unit = f" {self.message_unit}" if self.message_unit else ""
         lo, hi = self.min, self.max
         if lo is not None and hi is not None:
             lb = "(" if self.min_exclusive else "["
@@ -114,8 +131,8 @@ class Field:
         r = self.range_text()
         if r:
             parts.append(r if not isinstance(self.type, FloatList) else f"each {r}")
-        elif self.unit:
-            parts.append(f"in {self.unit}")
+        elif self.message_unit:
+            parts.append(f"in {self.message_unit}")
         return ", ".join(parts)
 
     # ---- validation ---------------------------------------------------------------------
@@ -123,7 +140,7 @@ class Field:
         return ConfigError(f"{key} = {fmt_value(value)}: {what}")
 
     def _expected(self, key: str, value: Any) -> ConfigError:
-        unit = f" (in {self.unit})" if self.unit and self.type is not str else ""
+        unit = f" (in {self.message_unit})" if self.message_unit and self.type is not str else ""
         return self._fail(key, value, f"expected {self.type_name()}{unit}, got {type(value).__name__}")
 
     def _check_range(self, key: str, shown: Any, v: float, prefix: str = "") -> None:
@@ -213,72 +230,72 @@ F = Field  # short alias for the table below
 # fmt: off
 # key                          type           default                  constraint / unit / doc
 SCHEMA: dict[str, Field] = {
-    "scenario.name":             F(str,   "elastic", choices=("elastic", "ucs", "bts", "shear"), doc="which laboratory test to run"),
+    "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear"), doc="which laboratory test to run"),
 
-    "specimen.shape":            F(str,   "cylinder", choices=("cylinder", "box", "shear_specimen"), doc="specimen geometry"),
+    "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen"), doc="specimen geometry"),
     "specimen.diameter":         F(float, 0.1, "m", min=0, min_exclusive=True, doc="cylinder diameter"),
     "specimen.height":           F(float, 0.2, "m", min=0, min_exclusive=True, doc="cylinder height"),
     "specimen.size":             F(FloatList(3), [0.022, 0.022, 0.044], "m", min=0, min_exclusive=True, doc="box edge lengths (x, y, z)"),
-    "specimen.count":            F(int,   4000, min=10, doc="number of particles"),
-    "specimen.seed":             F(int,   0, min=0, doc="random seed of the packing"),
-    "specimen.packing":          F(str,   "", doc='path to a packing file; "" = generate one'),
-    "specimen.radius_ratio":     F(float, 2.0, min=1, doc="largest / smallest radius"),
-    "specimen.distribution":     F(str,   "uniform", choices=("uniform", "lognormal"), doc="radius distribution"),
-    "specimen.cache_dir":        F(str,   "", doc='packing cache directory; "" = default cache'),
+    "specimen.count":            F(int,   4000, "-", min=10, doc="number of particles"),
+    "specimen.seed":             F(int,   0, "-", min=0, doc="random seed of the packing"),
+    "specimen.packing":          F(str,   "", "-", doc='path to a packing file; "" = generate one'),
+    "specimen.radius_ratio":     F(float, 2.0, "-", min=1, doc="largest / smallest radius"),
+    "specimen.distribution":     F(str,   "uniform", "-", choices=("uniform", "lognormal"), doc="radius distribution"),
+    "specimen.cache_dir":        F(str,   "", "-", doc='packing cache directory; "" = default cache'),
 
     "material.young_modulus":    F(float, 40e9, "Pa", min=0, min_exclusive=True, doc="target Young's modulus"),
-    "material.poisson_ratio":    F(float, 0.2, min=0, max=0.5, max_exclusive=True, doc="target Poisson ratio"),
+    "material.poisson_ratio":    F(float, 0.2, "-", min=0, max=0.5, max_exclusive=True, doc="target Poisson ratio"),
     "material.density":          F(float, 2400.0, "kg/m^3", min=0, min_exclusive=True, doc="material density"),
 
-    "bonds.coordination":        F(float, 10.0, min=0, doc="target mean bonds per particle; 0 = use bonds.tolerance"),
-    "bonds.tolerance":           F(float, 0.05, min=0, doc="gap tolerance relative to the mean radius"),
-    "bonds.poisson_term":        F(bool,  True, doc="non-local Poisson term in the normal force"),
-    "bonds.shear_term":          F(bool,  True, doc="non-local shear term in the tangential force"),
-    "bonds.shear_torque":        F(bool,  False, doc="torque of the shear term"),
-    "bonds.moments":             F(bool,  True, doc="bond bending/twisting moments"),
-    "bonds.moment_coefficient":  F(float, 1.0, min=0, doc="scale of the bond moments"),
-    "bonds.area":                F(str,   "consistent", choices=("paper", "consistent"), doc="bond contact-area rule"),
-    "bonds.symmetrisation":      F(str,   "average", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
+    "bonds.coordination":        F(float, 10.0, "-", min=0, doc="target mean bonds per particle; 0 = use bonds.tolerance"),
+    "bonds.tolerance":           F(float, 0.05, "-", min=0, doc="gap tolerance relative to the mean radius"),
+    "bonds.poisson_term":        F(bool,  True, "-", doc="non-local Poisson term in the normal force"),
+    "bonds.shear_term":          F(bool,  True, "-", doc="non-local shear term in the tangential force"),
+    "bonds.shear_torque":        F(bool,  False, "-", doc="torque of the shear term"),
+    "bonds.moments":             F(bool,  True, "-", doc="bond bending/twisting moments"),
+    "bonds.moment_coefficient":  F(float, 1.0, "-", min=0, doc="scale of the bond moments"),
+    "bonds.area":                F(str,   "consistent", "-", choices=("paper", "consistent"), doc="bond contact-area rule"),
+    "bonds.symmetrisation":      F(str,   "average", "-", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
 
-    "failure.surface":           F(str,   "none", doc='yield surface: "none", "rankine", "mohr_coulomb" or a registered user surface'),
+    "failure.surface":           F(str,   "none", "-", doc='yield surface: "none", "rankine", "mohr_coulomb" or a registered user surface'),
     "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, min_exclusive=True, doc="tensile strength (Rankine, cut-off)"),
     "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, min_exclusive=True, doc="cohesion (Mohr–Coulomb, Drucker–Prager)"),
     "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
-    "failure.params":            F(FloatDict(), {}, doc="parameters of user yield surfaces"),
-    "failure.drucker_prager_match": F(str, "compression", choices=("compression", "tension"), doc="Mohr–Coulomb meridian the Drucker–Prager cone matches"),
-    "failure.module":            F(str,   "", doc='a .py file or module that registers user yield surfaces; "" = none'),
+    "failure.params":            F(FloatDict(), {}, PER_PARAMETER, doc="parameters of user yield surfaces"),
+    "failure.drucker_prager_match": F(str, "compression", "-", choices=("compression", "tension"), doc="Mohr–Coulomb meridian the Drucker–Prager cone matches"),
+    "failure.module":            F(str,   "", "-", doc='a .py file or module that registers user yield surfaces; "" = none'),
 
-    "contact.friction":          F(float, 0.1, min=0, doc="particle-particle Coulomb friction coefficient"),
-    "contact.wall_friction":     F(float, 0.1, min=0, doc="particle-wall Coulomb friction coefficient"),
-    "contact.restitution":       F(float, 0.0, min=0, max=1, doc="coefficient of restitution"),
-    "contact.law":               F(str,   "linear", choices=("linear", "hertz"), doc="unbonded contact law"),
-    "contact.broken_poisson":    F(bool,  False, doc="broken bonds in compression keep the non-local Poisson term (DESIGN §1.10: k_n δ only)"),
+    "contact.friction":          F(float, 0.1, "-", min=0, doc="particle-particle Coulomb friction coefficient"),
+    "contact.wall_friction":     F(float, 0.1, "-", min=0, doc="particle-wall Coulomb friction coefficient"),
+    "contact.restitution":       F(float, 0.0, "-", min=0, max=1, doc="coefficient of restitution"),
+    "contact.law":               F(str,   "linear", "-", choices=("linear", "hertz"), doc="unbonded contact law"),
+    "contact.broken_poisson":    F(bool,  False, "-", doc="broken bonds in compression keep the non-local Poisson term (DESIGN §1.10: k_n δ only)"),
 
     "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative plate velocity"),
-    "loading.strain":            F(float, 2e-4, min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
-    "loading.hold":              F(float, 10.0, min=0, doc="hold duration in wave transits (elastic scenario)"),
+    "loading.strain":            F(float, 2e-4, "-", min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
+    "loading.hold":              F(float, 10.0, "-", min=0, doc="hold duration in wave transits (elastic scenario)"),
 
     "experiment.low":            F(float, 0.0, "Pa or N", min=0, doc="lower line of the experimental band drawn in the plot; 0 = none"),
     "experiment.high":           F(float, 0.0, "Pa or N", min=0, doc="upper line of the experimental band drawn in the plot; 0 = none"),
-    "experiment.label":          F(str,   "experiment", doc="legend of the band"),
+    "experiment.label":          F(str,   "experiment", "-", doc="legend of the band"),
 
-    "stop.drop_fraction":        F(float, 0.5, min=0, max=1, min_exclusive=True, max_exclusive=True, doc="stop when the load drops to this fraction of its peak"),
-    "stop.after_peak":           F(float, 0.2, min=0, doc="stop when the strain has passed its value at the peak by this fraction of it, the load being below the peak (0 = off)"),
-    "stop.min_peak_transits":    F(float, 5.0, min=0, doc="no post-peak stop for a peak earlier than this many P-wave transits of the specimen (start-up transient)"),
-    "stop.max_strain":           F(float, 0.01, min=0, min_exclusive=True, doc="stop at this axial strain"),
+    "stop.drop_fraction":        F(float, 0.5, "-", min=0, max=1, min_exclusive=True, max_exclusive=True, doc="stop when the load drops to this fraction of its peak"),
+    "stop.after_peak":           F(float, 0.2, "-", min=0, doc="stop when the strain has passed its value at the peak by this fraction of it, the load being below the peak (0 = off)"),
+    "stop.min_peak_transits":    F(float, 5.0, "-", min=0, doc="no post-peak stop for a peak earlier than this many P-wave transits of the specimen (start-up transient)"),
+    "stop.max_strain":           F(float, 0.01, "-", min=0, min_exclusive=True, doc="stop at this axial strain"),
     "stop.max_time":             F(float, 1.0, "s", min=0, min_exclusive=True, doc="stop at this simulated time"),
 
     "solver.time_step":          F(float, 0.0, "s", min=0, doc="time step; 0 = automatic"),
-    "solver.safety_factor":      F(float, 0.7, min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
-    "solver.unstable_retries":   F(int,   2, min=0, doc="on an instability, start again with the time step × 0.7, at most this many times"),
-    "solver.local_damping":      F(float, 0.0, min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
-    "solver.threads":            F(int,   0, min=0, doc="numba threads; 0 = all cores"),
-    "solver.max_steps":          F(int,   0, min=0, doc="step limit; 0 = unlimited"),
+    "solver.safety_factor":      F(float, 0.7, "-", min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
+    "solver.unstable_retries":   F(int,   2, "-", min=0, doc="on an instability, start again with the time step × 0.7, at most this many times"),
+    "solver.local_damping":      F(float, 0.0, "-", min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
+    "solver.threads":            F(int,   0, "-", min=0, doc="numba threads; 0 = all cores"),
+    "solver.max_steps":          F(int,   0, "-", min=0, doc="step limit; 0 = unlimited"),
 
-    "output.vtk_frames":         F(int,   40, min=0, doc="number of VTK frames over the longest possible run (stop.max_strain / max_time); a run that stops after failure writes fewer"),
-    "output.history_every":      F(int,   10, min=1, doc="steps between history rows"),
-    "output.plot":               F(bool,  True, doc="write a PNG plot of the curve"),
-    "output.progress":           F(bool,  True, doc="show a progress bar"),
+    "output.vtk_frames":         F(int,   40, "-", min=0, doc="number of VTK frames over the longest possible run (stop.max_strain / max_time); a run that stops after failure writes fewer"),
+    "output.history_every":      F(int,   10, "-", min=1, doc="steps between history rows"),
+    "output.plot":               F(bool,  True, "-", doc="write a PNG plot of the curve"),
+    "output.progress":           F(bool,  True, "-", doc="show a progress bar"),
 }
 # fmt: on
 
