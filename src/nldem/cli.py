@@ -1,4 +1,5 @@
-"""Command line: ``nldem run``, ``nldem pack`` (thin: parse → scenario → run → report)."""
+"""Command line: ``nldem run``, ``nldem resume``, ``nldem keys``, ``nldem pack``, ``nldem calibrate``,
+``nldem sweep`` (thin: parse → scenario → run → report)."""
 from __future__ import annotations
 
 import argparse
@@ -23,6 +24,13 @@ def _resume(args) -> int:
                   checkpoint_every=args.checkpoint_every)
     args.out = args.dir
     return _report(args, summary)
+
+
+def _keys(args) -> int:
+    from .docs_gen import format_keys
+
+    sys.stdout.write(format_keys(args.scenario))
+    return 0
 
 
 def _report(args, summary) -> int:
@@ -56,6 +64,14 @@ def parser() -> argparse.ArgumentParser:
     rs.add_argument("--quiet", action="store_true")
     rs.add_argument("--checkpoint-every", type=float, default=0.0, metavar="SECONDS")
     rs.set_defaults(func=_resume)
+    k = sub.add_parser("keys", help="list every config key: type, unit, default, range, meaning",
+                       description="List every config key (dotted name, type, unit, default, "
+                                   "range or choices, meaning); with SCENARIO, the defaults are "
+                                   "those that scenario resolves to. The same table is "
+                                   "docs/config.md.")
+    k.add_argument("scenario", nargs="?", default=None,
+                   help="a built-in scenario (elastic, ucs, bts, shear) or a TOML file")
+    k.set_defaults(func=_keys)
     try:
         from .packing.cli import register
     except ImportError:  # pragma: no cover

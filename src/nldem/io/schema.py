@@ -257,7 +257,7 @@ SCHEMA: dict[str, Field] = {
     "bonds.area":                F(str,   "consistent", "-", choices=("paper", "consistent"), doc="bond contact-area rule"),
     "bonds.symmetrisation":      F(str,   "average", "-", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
 
-    "failure.surface":           F(str,   "none", "-", doc='yield surface: "none", "rankine", "mohr_coulomb" or a registered user surface'),
+    "failure.surface":           F(str,   "none", "-", doc='yield surface: "none", "rankine", "mohr_coulomb", "mohr_coulomb_cutoff", "drucker_prager" or a registered user surface'),
     "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, min_exclusive=True, doc="tensile strength (Rankine, cut-off)"),
     "failure.cohesion":          F(float, 14.5e6, "Pa", min=0, min_exclusive=True, doc="cohesion (Mohr–Coulomb, Drucker–Prager)"),
     "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
@@ -271,7 +271,7 @@ SCHEMA: dict[str, Field] = {
     "contact.law":               F(str,   "linear", "-", choices=("linear", "hertz"), doc="unbonded contact law"),
     "contact.broken_poisson":    F(bool,  False, "-", doc="broken bonds in compression keep the non-local Poisson term (DESIGN §1.10: k_n δ only)"),
 
-    "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative plate velocity"),
+    "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative velocity of the plates (shear: of the piston)"),
     "loading.strain":            F(float, 2e-4, "-", min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
     "loading.hold":              F(float, 10.0, "-", min=0, doc="hold duration in wave transits (elastic scenario)"),
 
