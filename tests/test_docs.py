@@ -78,3 +78,126 @@ def test_nldem_keys_from_the_command_line_and_a_bad_name():
     assert re.search(r"^specimen\.count\s+int\s+-\s+161000 \*", r.stdout, re.M)
     r = subprocess.run(py + ["usc"], capture_output=True, text=True)
     assert r.returncode == 2 and "did you mean 'ucs'" in r.stderr
+
+
+# ---- outputs ---------------------------------------------------------------------------------
+SCENARIOS = ("elastic", "ucs", "bts", "shear")
+FAST = ["output.vtk_frames=2", "output.progress=false", "output.plot=false"]
+# tiny runs to failure (as tests/test_scenarios.py; shear needs 3,000 spheres for its core and
+# ring), about 3 s in all; the ucs run has too little damping on purpose, for the 'warnings' key
+TINY = {"elastic": ["specimen.count=300"],
+        "ucs": ["specimen.count=300", "loading.velocity=0.5", "contact.restitution=0.8"],
+        "bts": ["specimen.count=300", "loading.velocity=0.5"],
+        "shear": ["specimen.count=3000", "loading.velocity=0.4"]}
+
+
+def section(text: str, title: str, level: int = 2) -> str:
+    """The body of the first heading of ``level`` containing ``title``, up to the next heading
+    of that level or higher."""
+    lines = text.splitlines()
+    start = next(k for k, line in enumerate(lines)
+                 if line.startswith("#" * level + " ") and title in line)
+    end = next((k for k in range(start + 1, len(lines))
+                if re.match(r"#{1,%d} " % level, lines[k])), len(lines))
+    return "\n".join(lines[start + 1:end])
+
+
+def table_rows(body: str) -> dict[str, list[str]]:
+    """{name: the other cells} of the table rows whose first cell is a `name`."""
+    out = {}
+    for line in body.splitlines():
+        m = re.match(r"\| `([^`]+)` \|", line)
+        if m:
+            cells = [c.strip() for c in re.split(r"(?<!\\)\|", line.strip())[2:-1]]
+            assert m.group(1) not in out, f"{m.group(1)} documented twice"
+            out[m.group(1)] = cells
+    return out
+
+
+def scenario_sets(rows: dict[str, list[str]]) -> tuple[dict, dict]:
+    """From the 'scenarios' cell (the second after the name): ({name: scenarios it is in},
+    {name: only sometimes})."""
+    where, sometimes = {}, {}
+    for name, cells in rows.items():
+        cell = cells[1]
+        names = cell.split("when")[0]
+        where[name] = set(SCENARIOS) if re.match(r"all\b", names) else \
+            {s for s in SCENARIOS if re.search(rf"\b{s}\b", names)}
+        assert where[name], f"{name}: no scenario in {cell!r}"
+        sometimes[name] = "when" in cell
+    return where, sometimes
+
+
+@pytest.fixture(scope="module")
+def outputs_md():
+    return (DOCS / "outputs.md").read_text(encoding="utf-8")
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    from nldem.scenarios.runner import run
+
+    out = {}
+    for name in SCENARIOS:
+        d = tmp_path_factory.mktemp(name)
+        run(name, TINY[name] + FAST, out_dir=d, quiet=True)
+        out[name] = d
+    return out
+
+
+def test_every_history_column_is_documented(outputs_md, tiny_runs):
+    where, _ = scenario_sets(table_rows(section(outputs_md, "`history.csv`")))
+    for name, d in tiny_runs.items():
+        header = (d / "history.csv").read_text().splitlines()[0].split(",")
+        documented = {c for c, s in where.items() if name in s}
+        assert set(header) == documented, name
+    for c, cells in table_rows(section(outputs_md, "`history.csv`")).items():
+        assert cells[0] and cells[2], f"history column {c}: unit and meaning"
+
+
+def test_every_summary_key_is_documented(outputs_md, tiny_runs, tmp_path):
+    import json
+
+    from nldem.scenarios.runner import Interrupted, run
+
+    rows = table_rows(section(outputs_md, "`summary.json`"))
+    where, sometimes = scenario_sets(rows)
+    for name, d in tiny_runs.items():
+        keys = set(json.loads((d / "summary.json").read_text()))
+        allowed = {k for k, s in where.items() if name in s}
+        required = {k for k in allowed if not sometimes[k]}
+        assert keys - allowed == set(), f"{name}: summary keys missing from docs/outputs.md"
+        assert required - keys == set(), f"{name}: documented keys the summary lacks"
+    assert "warnings" in json.loads((tiny_runs["ucs"] / "summary.json").read_text())
+    assert sometimes["warnings"] and sometimes["restarts"] and sometimes["wall_time_to_peak_s"]
+    # the partial summary of a run stopped early: the keys of 'every scenario' only
+    with pytest.raises(Interrupted):
+        run("bts", TINY["bts"] + FAST, out_dir=tmp_path / "cut", quiet=True, stop_after_steps=20)
+    partial = json.loads((tmp_path / "cut" / "summary.json").read_text())
+    assert partial["complete"] is False and partial["stopped_by"] == "step limit"
+    every = set(table_rows(section(outputs_md, "Every scenario", level=3)))
+    assert set(partial) <= every
+    for k, cells in rows.items():
+        assert cells[0] and cells[2], f"summary key {k}: unit and meaning"
+
+
+def test_vtk_fields_and_break_events_are_documented(outputs_md, tiny_runs):
+    import meshio
+    import numpy as np
+
+    d = tiny_runs["ucs"]
+    particles = meshio.read(sorted(d.glob("ucs_particles_*.vtu"))[-1])
+    bonds = meshio.read(sorted(d.glob("ucs_bonds_*.vtu"))[-1])
+    vtk = section(outputs_md, "VTK")
+    assert set(particles.point_data) == set(table_rows(section(vtk, "Particles", 3)))
+    assert set(bonds.cell_data) == set(table_rows(section(vtk, "Bonds", 3)))
+    with np.load(d / "break_events.npz") as ev:
+        assert set(ev.files) == set(table_rows(section(outputs_md, "`break_events.npz`")))
+
+
+def test_the_output_checks_can_fail():
+    rows = table_rows("| `a` | - | ucs, bts | x |\n| `b` | s | all, when it rains | y |\n")
+    where, sometimes = scenario_sets(rows)
+    assert where == {"a": {"ucs", "bts"}, "b": set(SCENARIOS)} and sometimes == {"a": False, "b": True}
+    with pytest.raises(AssertionError):
+        table_rows("| `a` | - | ucs | x |\n| `a` | - | bts | x |\n")
