@@ -201,3 +201,70 @@ def test_the_output_checks_can_fail():
     assert where == {"a": {"ucs", "bts"}, "b": set(SCENARIOS)} and sometimes == {"a": False, "b": True}
     with pytest.raises(AssertionError):
         table_rows("| `a` | - | ucs | x |\n| `a` | - | bts | x |\n")
+
+
+# ---- one page per test -----------------------------------------------------------------------
+PAGES = ("ucs", "bts", "shear", "elastic")
+
+
+def _run_commands(text: str) -> list[list[str]]:
+    """The ``nldem run ...`` commands of a page: inline code spans and code-block lines."""
+    cmds = [m.group(1).split() for m in re.finditer(r"`(nldem run [^`]+)`", text)]
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            if line.startswith("nldem run "):
+                cmds.append(line.split("#")[0].split())
+    return cmds
+
+
+@pytest.mark.parametrize("name", PAGES)
+def test_each_test_has_a_page_with_picture_results_and_commands(name):
+    from nldem.cli import parser
+    from nldem.io.config import load_config
+
+    text = (DOCS / "tests" / f"{name}.md").read_text(encoding="utf-8")
+    for heading in ("**What it models", "**Stop rule", "**Its keys**", "## Picture", "## Full size",
+                    "## Reproduce"):
+        assert heading in text, f"{name}.md: {heading}"
+    # its picture: a committed PNG, small
+    images = re.findall(r"!\[[^\]]+\]\(([^)]+\.png)\)", text)
+    assert images, f"{name}.md has no picture"
+    for img in images:
+        path = DOCS / "tests" / img
+        assert path.is_file() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", img
+        assert path.stat().st_size <= 150_000, f"{img}: {path.stat().st_size} bytes"
+    # the commands run the scenario, with keys and values the config accepts
+    cmds = _run_commands(text)
+    assert any(c[2] == name for c in cmds), f"{name}.md: no `nldem run {name}` command"
+    for c in cmds:
+        args = parser().parse_args(c[1:])
+        load_config(args.scenario, args.set)
+    # every key the page's own key table names exists
+    keys = text.split("**Its keys**", 1)[1]
+    for key in re.findall(r"^\| `([a-z_]+\.[a-z_]+)`", keys.split("## Picture")[0], re.M):
+        assert key in SCHEMA, f"{name}.md: unknown key {key}"
+
+
+def _source_rows(path: Path) -> list[list[str]]:
+    return [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in path.read_text(encoding="utf-8").splitlines() if line.startswith("|")]
+
+
+@pytest.mark.parametrize("name", PAGES)
+def test_full_size_results_are_quoted_from_the_benchmarks(name):
+    """Each row of a page's full-size table is a row of benchmarks/SCENARIOS.md (RESULTS.md for
+    the elastic test) — the first one with the same leading cells (surface, seed) — with
+    columns left out, none changed."""
+    text = (DOCS / "tests" / f"{name}.md").read_text(encoding="utf-8")
+    full = section(text, "Full size")
+    src = ROOT / "benchmarks" / ("RESULTS.md" if name == "elastic" else "SCENARIOS.md")
+    rows = [[c.strip() for c in line.strip().strip("|").split("|")]
+            for line in full.splitlines() if line.startswith("|") and not line.startswith("|---")][1:]
+    assert len(rows) >= 4, f"{name}.md: the full-size table"
+    source = _source_rows(src)
+    for row in rows:
+        lead = ([name] if name in ("ucs", "bts") else []) + row[:2]
+        match = next((s for s in source if s[:len(lead)] == lead), None)
+        assert match is not None, f"{name}.md: no row {lead} in {src.name}"
+        missing = [c for c in row if c and c not in match]
+        assert not missing, f"{name}.md row {lead}: {missing} not in {src.name}'s row {match}"
