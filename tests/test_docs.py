@@ -268,3 +268,33 @@ def test_full_size_results_are_quoted_from_the_benchmarks(name):
         assert match is not None, f"{name}.md: no row {lead} in {src.name}"
         missing = [c for c in row if c and c not in match]
         assert not missing, f"{name}.md row {lead}: {missing} not in {src.name}'s row {match}"
+
+
+# ---- the Python API page ---------------------------------------------------------------------
+def python_blocks(text: str) -> list[str]:
+    return re.findall(r"^```python\n(.*?)^```", text, re.S | re.M)
+
+
+def test_python_md_examples_run(tmp_path, monkeypatch, capsys):
+    blocks = python_blocks((DOCS / "python.md").read_text(encoding="utf-8"))
+    assert len(blocks) >= 6
+    monkeypatch.chdir(tmp_path)                  # the examples write under runs/
+    namespace = {"__name__": "docs_python_md"}
+    for k, code in enumerate(blocks):
+        try:
+            exec(compile(code, f"docs/python.md block {k + 1}", "exec"), namespace)
+        except Exception as exc:
+            raise AssertionError(f"docs/python.md block {k + 1} fails: {exc!r}\n{code}") from exc
+    out = capsys.readouterr().out
+    assert "did you mean 'loading.velocity'" in out and "point load: peak" in out
+    assert (tmp_path / "runs" / "point-load" / "point_load.png").is_file()
+
+
+def test_python_blocks_are_found_and_a_broken_one_fails(tmp_path, monkeypatch):
+    text = "x\n```python\na = 1\n```\n\n```bash\nno\n```\n```python\nassert a == 2\n```\n"
+    blocks = python_blocks(text)
+    assert blocks == ["a = 1\n", "assert a == 2\n"]
+    ns = {}
+    exec(blocks[0], ns)
+    with pytest.raises(AssertionError):
+        exec(blocks[1], ns)
