@@ -298,3 +298,16 @@ def test_python_blocks_are_found_and_a_broken_one_fails(tmp_path, monkeypatch):
     exec(blocks[0], ns)
     with pytest.raises(AssertionError):
         exec(blocks[1], ns)
+
+
+# ---- links -----------------------------------------------------------------------------------
+def test_readme_links_the_pages_and_every_local_link_resolves():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for page in ("docs/config.md", "docs/outputs.md", "docs/python.md", "docs/tests/ucs.md",
+                 "docs/tests/bts.md", "docs/tests/shear.md", "docs/tests/elastic.md"):
+        assert f"]({page})" in readme, page
+    pages = [ROOT / "README.md", *DOCS.glob("*.md"), *(DOCS / "tests").glob("*.md")]
+    for page in pages:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", page.read_text(encoding="utf-8")):
+            if "://" not in target:
+                assert (page.parent / target).exists(), f"{page.name}: broken link {target}"
