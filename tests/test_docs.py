@@ -73,10 +73,16 @@ def test_nldem_keys_lists_every_key_with_unit_and_the_scenarios_default(capsys):
 
 
 def test_nldem_keys_from_the_command_line_and_a_bad_name():
+    import os
+
+    import nldem
+
+    src = str(Path(nldem.__file__).resolve().parents[1])  # the nldem under test, not another
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([src, os.environ.get("PYTHONPATH", "")])}
     py = [sys.executable, "-m", "nldem.cli", "keys"]
-    r = subprocess.run(py + ["shear"], capture_output=True, text=True, check=True)
+    r = subprocess.run(py + ["shear"], capture_output=True, text=True, check=True, env=env)
     assert re.search(r"^specimen\.count\s+int\s+-\s+161000 \*", r.stdout, re.M)
-    r = subprocess.run(py + ["usc"], capture_output=True, text=True)
+    r = subprocess.run(py + ["usc"], capture_output=True, text=True, env=env)
     assert r.returncode == 2 and "did you mean 'ucs'" in r.stderr
 
 
