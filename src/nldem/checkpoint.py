@@ -81,6 +81,20 @@ def save_checkpoint(path, sim, scenario, rows: dict, extra: dict | None = None) 
     return atomic_savez(path, **arrays)
 
 
+def estimate_checkpoint_bytes(sim, rows: int, columns: int) -> int:
+    """Estimated size of a checkpoint of ``sim`` holding ``rows`` history rows of ``columns``
+    cells: the state arrays as they are now (the unbonded-contact list and the break-event log
+    grow during a run: allowed for as one entry per bond), plus 8 bytes (``h_<column>``) and
+    ~24 characters (``h_csv``) per cell, plus the zip headers."""
+    state = sum(a.nbytes for a in sim.p.arrays().values()) + sum(a.nbytes for a in sim.b.arrays().values())
+    w = sim.walls
+    state += sum(getattr(w, k).nbytes for k in ("point", "velocity", "displacement", "history",
+                                                 "contact_force"))
+    growth = sim.b.nb * (2 * 8 + 2 * 3 * 8)  # contacts (i, j, ft, normal) ~ one per bond
+    events = sim.b.nb * 8 * 8  # at most one break event (8 numbers) per bond
+    return int(state + growth + events + rows * columns * (8 + 24) + 64 * 1024)
+
+
 def load_checkpoint(path) -> tuple[dict, dict]:
     """(meta, arrays) of a checkpoint; CheckpointError if it cannot be read."""
     path = Path(path)

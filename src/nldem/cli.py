@@ -40,6 +40,7 @@ def _report(args, summary) -> int:
 
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="nldem", description="Non-local bonded DEM for concrete and rock")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scenario (elastic, ucs, bts, shear, or a TOML file)")
     r.add_argument("scenario")
@@ -78,8 +79,12 @@ def main(argv=None) -> int:
         print(f"nldem: {exc}", file=sys.stderr)
         return 130
     except NldemError as exc:
+        if args.debug:
+            import traceback
+
+            traceback.print_exc()
         print(f"nldem: error: {exc}", file=sys.stderr)
-        return 2
+        return getattr(exc, "exit_code", 2)
     except KeyboardInterrupt:
         print("nldem: interrupted", file=sys.stderr)
         return 130

@@ -20,3 +20,18 @@ class InstabilityError(NldemError, RuntimeError):
 class EnergyCreationError(InstabilityError):
     """Kinetic energy grows with no external work entering, from the non-local bond law with
     too little damping: a smaller time step does not help (no automatic retry)."""
+
+
+class OutputError(NldemError, OSError):
+    """An output file could not be written during a run (no space left, a quota, the output
+    folder removed or made read-only). The message is one line: the file, the cause, where the
+    checkpoint went and what to do (usually: fix the cause, then ``nldem resume DIR``).
+    ``nldem`` exits with status 1; the underlying OSError is the ``__cause__``."""
+
+    exit_code = 1
+
+
+class InsufficientSpaceError(OutputError):
+    """Refused before the run started: the free space of the output folder is smaller than the
+    estimated size of the run's outputs (VTK frames, checkpoint, history). Names
+    ``output.vtk_frames`` and the estimate."""

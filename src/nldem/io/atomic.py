@@ -3,11 +3,18 @@
 Each writer writes to a temporary file in the destination's directory, flushes and fsyncs it,
 then ``os.replace``-s it over the destination. If anything raises before that, the temporary
 file is removed and the previous file (if any) is left untouched.
+
+An ``OSError`` raised by a writer (no space left, a quota, the folder removed or read-only)
+carries ``output_path``: the destination it was writing (not the temporary file), so the run
+can name the file the user knows. :func:`describe_os_error` turns one into a cause and a remedy
+in words; :func:`free_bytes` is the free space of a folder (or of its nearest existing parent).
 """
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
+import shutil
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -23,6 +30,10 @@ __all__ = [
     "atomic_savez",
     "atomic_savez_compressed",
     "prepare_output_dir",
+    "describe_os_error",
+    "is_space_error",
+    "free_bytes",
+    "format_bytes",
 ]
 
 
@@ -55,12 +66,27 @@ def _remove(p: str) -> None:
         os.unlink(p)
 
 
+def _tag(exc: BaseException, path: Path) -> None:
+    """Mark an OSError with the destination being written (kept if already set)."""
+    if isinstance(exc, OSError) and getattr(exc, "output_path", None) is None:
+        with contextlib.suppress(AttributeError, TypeError):
+            exc.output_path = os.fspath(path)
+
+
+def _mkstemp(path: Path, prefix: str, suffix: str) -> tuple[int, str]:
+    try:
+        return tempfile.mkstemp(dir=path.parent, prefix=prefix, suffix=suffix)
+    except OSError as exc:
+        _tag(exc, path)
+        raise
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
     """Yield a temporary path (same directory, same suffix) to be written by a library that
     wants a file name (meshio, matplotlib); on success it replaces ``path`` atomically."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}")
+    fd, tmp = _mkstemp(path, f".{path.stem}.", f".tmp{path.suffix}")
     os.close(fd)
     try:
         yield Path(tmp)
@@ -68,8 +94,9 @@ def atomic_path(path: str | os.PathLike) -> Iterator[Path]:
             os.fsync(f.fileno())
         os.chmod(tmp, _target_mode(path))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         _remove(tmp)
+        _tag(exc, path)
         raise
     _fsync_dir(path.parent)
 
@@ -87,7 +114,7 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
     binary = "b" in mode
     if not binary and encoding is None:
         encoding = "utf-8"
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _mkstemp(path, f".{path.name}.", ".tmp")
     try:
         with os.fdopen(fd, mode, encoding=None if binary else encoding,
                        newline=None if binary else newline) as f:
@@ -96,8 +123,9 @@ def atomic_open(path: str | os.PathLike, mode: str = "w", encoding: str | None =
             os.fsync(f.fileno())
         os.chmod(tmp, _target_mode(path))
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as exc:
         _remove(tmp)
+        _tag(exc, path)
         raise
     _fsync_dir(path.parent)
 
@@ -150,3 +178,55 @@ def prepare_output_dir(path: str | os.PathLike, overwrite: bool = False) -> Path
     except OSError as exc:
         raise ConfigError(f"output directory '{path}': cannot create it ({exc})") from None
     return path
+
+
+# --- I/O faults in words -------------------------------------------------------------------------
+
+_SPACE = {errno.ENOSPC, errno.EFBIG, getattr(errno, "EDQUOT", -1)}
+
+
+def is_space_error(exc: BaseException) -> bool:
+    """True for "no space left", "quota exceeded" and "file too large"."""
+    return isinstance(exc, OSError) and exc.errno in _SPACE
+
+
+def describe_os_error(exc: OSError, folder: str | os.PathLike | None = None) -> tuple[str, str]:
+    """(cause, what to do) in words for a failed write into ``folder``, e.g.
+    ``("no space left on device", "free space on that file system")``."""
+    where = f"'{os.fspath(folder)}'" if folder is not None else "the output folder"
+    e = getattr(exc, "errno", None)
+    if e == errno.ENOSPC:
+        return "no space left on device", "free space on that file system"
+    if e == getattr(errno, "EDQUOT", -1):
+        return "disk quota exceeded", "free space within your quota (or raise it)"
+    if e == errno.EFBIG:
+        return "file too large for the file system", "write to another file system"
+    if e in (errno.EACCES, errno.EPERM):
+        return (f"permission denied (is {where} read-only?)",
+                f"make {where} writable again (chmod u+w)")
+    if e == errno.EROFS:
+        return "read-only file system", "remount it read-write or free the folder"
+    if e == errno.ENOENT or (folder is not None and not os.path.isdir(folder)):
+        return f"the output folder {where} was removed", "leave the folder in place"
+    msg = exc.strerror or str(exc)
+    return (msg[:1].lower() + msg[1:] if msg else type(exc).__name__), "fix the cause"
+
+
+def free_bytes(path: str | os.PathLike) -> int | None:
+    """Bytes free to this user in ``path``'s file system (of its nearest existing parent if it
+    does not exist yet); None if it cannot be told."""
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return int(shutil.disk_usage(p).free)
+    except OSError:
+        return None
+
+
+def format_bytes(n: float) -> str:
+    """``1234567`` -> ``"1.2 MB"`` (decimal units)."""
+    for unit, f in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if abs(n) >= f:
+            return f"{n / f:.1f} {unit}"
+    return f"{int(n)} B"

@@ -22,7 +22,25 @@ import numpy as np
 
 from nldem.io.atomic import atomic_path, atomic_write_text
 
-__all__ = ["VtkSeries", "write_pvd"]
+__all__ = ["VtkSeries", "write_pvd", "estimate_frame_bytes"]
+
+#: bytes per particle of a particle frame and per bond of a bond frame (binary, zlib; the bond
+#: file also holds every particle centre), measured on a 2,000-sphere UCS over its whole run
+#: (see :func:`estimate_frame_bytes`)
+PARTICLE_FRAME_BYTES = 145
+BOND_FRAME_BYTES_PER_BOND = 21
+BOND_FRAME_BYTES_PER_PARTICLE = 10
+
+
+def estimate_frame_bytes(n_particles: int, n_bonds: int) -> int:
+    """Estimated bytes of one frame (particle + bond ``.vtu``, zlib-compressed, with the runner's
+    fields) of ``n_particles`` spheres and ``n_bonds`` bonds. Measured on a 2,000-sphere,
+    10,000-bond UCS (20 frames to failure): 284 kB + 212 kB per frame on average, 9.9 MB in all
+    (the same frames as uncompressed binary: 513 kB + 705 kB each); this gives 522 kB. At 300
+    spheres, 1,500 bonds: 72.6 kB measured, 80 kB estimated."""
+    return int(PARTICLE_FRAME_BYTES * n_particles
+               + BOND_FRAME_BYTES_PER_PARTICLE * n_particles + BOND_FRAME_BYTES_PER_BOND * n_bonds
+               + 2000)  # headers and the two .pvd indexes
 
 
 def _field(name: str, a, n: int, what: str) -> np.ndarray:
@@ -61,17 +79,45 @@ def write_pvd(path: str | os.PathLike, entries: list[tuple[float, str]]) -> Path
 
 
 class VtkSeries:
-    """A time series of particle and bond frames in ``out_dir``."""
+    """A time series of particle and bond frames in ``out_dir``.
+
+    A frame is listed (and counted in the next file name) only once its ``.vtu`` and the
+    rewritten ``.pvd`` are both on disk, so after a failed write :meth:`state` describes exactly
+    the files written; a resumed run passes it back (``VtkSeries(..., state=...)``) and goes on
+    numbering where the series stopped."""
 
     def __init__(self, out_dir: str | os.PathLike, prefix: str = "nldem", binary: bool = True,
-                 compression: str | None = "zlib"):
+                 compression: str | None = "zlib", state: Mapping | None = None):
         self.out_dir = Path(out_dir)
-        self.out_dir.mkdir(parents=True, exist_ok=True)
+        try:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            exc.output_path = os.fspath(self.out_dir)
+            raise
         self.prefix = prefix
         self.binary = binary
         self.compression = compression
         self.particle_frames: list[tuple[float, str]] = []
         self.bond_frames: list[tuple[float, str]] = []
+        if state:
+            self.particle_frames = [(float(t), str(f)) for t, f in state.get("particles", [])]
+            self.bond_frames = [(float(t), str(f)) for t, f in state.get("bonds", [])]
+
+    def state(self) -> dict:
+        """The frames written so far (JSON-able), for a checkpoint."""
+        return {"particles": [list(e) for e in self.particle_frames],
+                "bonds": [list(e) for e in self.bond_frames]}
+
+    def bytes_written(self) -> int:
+        """Total size of the listed frames and the two indexes on disk."""
+        total = 0
+        for f in [f for _, f in self.particle_frames + self.bond_frames] + \
+                 [self.particles_pvd.name, self.bonds_pvd.name]:
+            try:
+                total += (self.out_dir / f).stat().st_size
+            except OSError:
+                pass
+        return total
 
     @property
     def particles_pvd(self) -> Path:
@@ -104,8 +150,9 @@ class VtkSeries:
         name = f"{self.prefix}_particles_{len(self.particle_frames):04d}.vtu"
         path = self.out_dir / name
         self._write(path, meshio.Mesh(x, cells, point_data=data), empty=(n == 0))
-        self.particle_frames.append((float(time), name))
-        write_pvd(self.particles_pvd, self.particle_frames)
+        frames = self.particle_frames + [(float(time), name)]
+        write_pvd(self.particles_pvd, frames)
+        self.particle_frames = frames
         return path
 
     def write_bonds(self, time: float, x, bi, bj, cell_data: Mapping[str, np.ndarray] | None = None) -> Path:
@@ -125,6 +172,7 @@ class VtkSeries:
         name = f"{self.prefix}_bonds_{len(self.bond_frames):04d}.vtu"
         path = self.out_dir / name
         self._write(path, meshio.Mesh(x, [("line", lines)], cell_data=data), empty=(m == 0))
-        self.bond_frames.append((float(time), name))
-        write_pvd(self.bonds_pvd, self.bond_frames)
+        frames = self.bond_frames + [(float(time), name)]
+        write_pvd(self.bonds_pvd, frames)
+        self.bond_frames = frames
         return path

@@ -88,13 +88,19 @@ def build(cfg):
     return scen, sim, {"specimen": specimen, "packing": packing, "critical_time_step": dt_crit}
 
 
-def write_frame(vtk: VtkSeries, sim: Simulation) -> None:
+def write_frame(vtk: VtkSeries, sim: Simulation, only_missing: bool = False) -> None:
+    """Write the particle and the bond frame of the current state; with ``only_missing``,
+    each only if the series' last frame of its kind is not already at this time (a resumed run
+    whose checkpoint was written after a failed frame, the last frame of a run)."""
     p, b = sim.p, sim.b
-    broken = np.bincount(b.i, 1 - b.intact, minlength=p.n) + np.bincount(b.j, 1 - b.intact, minlength=p.n)
-    vtk.write_particles(sim.time, p.x, p.r, {"displacement": p.x - p.x0, "velocity": p.v,
-                                             "stress": p.sigma, "broken_bonds": broken,
-                                             "skin": p.skin})
-    vtk.write_bonds(sim.time, p.x, b.i, b.j, {"intact": b.intact, "area": b.area})
+    t = float(sim.time)
+    if not (only_missing and vtk.particle_frames and vtk.particle_frames[-1][0] == t):
+        broken = np.bincount(b.i, 1 - b.intact, minlength=p.n) + np.bincount(b.j, 1 - b.intact, minlength=p.n)
+        vtk.write_particles(sim.time, p.x, p.r, {"displacement": p.x - p.x0, "velocity": p.v,
+                                                 "stress": p.sigma, "broken_bonds": broken,
+                                                 "skin": p.skin})
+    if not (only_missing and vtk.bond_frames and vtk.bond_frames[-1][0] == t):
+        vtk.write_bonds(sim.time, p.x, b.i, b.j, {"intact": b.intact, "area": b.area})
 
 
 class _Signals:
@@ -170,6 +176,12 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
     A fresh run that goes unstable starts again from the beginning with the time step × 0.7, up
     to ``solver.unstable_retries`` times (the summary lists them under ``restarts``); a resumed
     run, or one out of retries, raises the InstabilityError.
+
+    Output faults (see the module docstring): a run whose outputs would clearly not fit refuses
+    to start (:class:`~nldem.errors.InsufficientSpaceError`); a write that fails during the run
+    (no space, quota, folder removed or read-only) stops it with a checkpoint — in ``out_dir``,
+    or in :func:`rescue_dir` if ``out_dir`` cannot take it — and an
+    :class:`~nldem.errors.OutputError` whose one-line message says what to do.
     """
     from ..errors import EnergyCreationError, InstabilityError
     from ..stability import damping_warning
@@ -185,9 +197,11 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
                 print(f"nldem: warning: {w}", file=sys.stderr)
     with _Signals() as signals:  # from here on, SIGINT/SIGTERM only set a flag
         while True:
+            extra = {k: v for k, v in (("restarts", restarts), ("warnings", warnings)) if v}
             try:
-                summ = _run(source, over, out_dir, quiet, overwrite or bool(restarts),
-                            checkpoint_every, resume, stop_after_steps, signals, history_every_s)
+                return _run(source, over, out_dir, quiet, overwrite or bool(restarts),
+                            checkpoint_every, resume, stop_after_steps, signals, history_every_s,
+                            extra)
             except InstabilityError as exc:
                 if resume or isinstance(exc, EnergyCreationError):
                     raise  # a smaller time step cannot help the law's own energy creation
@@ -203,26 +217,31 @@ def run(source, overrides=None, out_dir="nldem-run", quiet=False, overwrite=Fals
                 if not quiet:
                     print(f"nldem: unstable ({exc}); starting again with {over[-1]}",
                           file=sys.stderr)
-                continue
-            if restarts or warnings:
-                if restarts:
-                    summ["restarts"] = restarts
-                if warnings:
-                    summ["warnings"] = warnings
-                write_summary(Path(out_dir) / "summary.json", summ)
-            return summ
 
 
 def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
-         stop_after_steps, signals, history_every_s) -> dict:
+         stop_after_steps, signals, history_every_s, summary_extra=None) -> dict:
     """One attempt at a run (``run`` repeats it after an instability): prepare the output
-    directory, build the simulation (or restore it from the checkpoint), open the outputs, step
-    to the end, write the final outputs; return the summary."""
-    cfg, out, checkpoint = _prepare_output(source, overrides, out_dir, overwrite, resume)
-    st = _build_or_restore(cfg, out, checkpoint)
-    _open_outputs(st, quiet, resume)
-    _loop(st, checkpoint_every, stop_after_steps, signals, history_every_s)
-    return _finish(st)
+    directory, build the simulation (or restore it from the checkpoint), check the free space,
+    open the outputs, step to the end, write the final outputs; return the summary. A failed
+    write (an OSError from the atomic writers) becomes an OutputError after a checkpoint."""
+    st = None
+    try:
+        cfg, out, checkpoint, fresh_dir = _prepare_output(source, overrides, out_dir, overwrite,
+                                                          resume)
+        st = _build_or_restore(cfg, out, checkpoint)
+        st.summary_extra = dict(summary_extra or {})
+        _check_space(st, resume, fresh_dir, quiet)
+        _open_outputs(st, quiet, resume)
+        if not st.done:  # a checkpoint written after the last step: only the final outputs
+            _loop(st, checkpoint_every, stop_after_steps, signals, history_every_s)
+        return _finish(st)
+    except NldemError:
+        raise
+    except OSError as exc:
+        if getattr(exc, "output_path", None) is None:
+            raise  # not one of our writes (a read, a bug): not for this handler
+        raise _output_failure(st, exc, Path(out_dir), resume) from exc
 
 
 @dataclass
@@ -238,34 +257,263 @@ class _RunState:
     dt_crit: float  # critical time step estimate [s] (for the summary)
     rows: dict  # {column: list of the values recorded}, the history so far
     setup_s: float  # wall time of the build (and restore)
+    meta: dict | None = None  # the checkpoint's meta of a resumed run
+    done: bool = False  # the stop rule holds at the current step (no more steps to run)
     hist: HistoryWriter | None = None
     vtk: VtkSeries | None = None
     monitor: Any = None
     progress: Any = None  # tqdm bar, or None
     every: int = 1  # steps between history rows
     frame_every: int = 0  # steps between VTK frames (0: none)
+    est_steps: int = 0  # steps of the longest possible run
     steps_this_run: int = 0
+    t0: float | None = None  # perf_counter at the start of the loop
     wall: float = 0.0  # wall time of the loop
     peak_wall: float | None = None  # wall time of this run at the latest peak of the load
+    estimate: dict | None = None  # output size estimate (bytes), see _estimate
+    summary_extra: dict | None = None  # entries added to the final summary (restarts, warnings)
 
+
+# --- output faults --------------------------------------------------------------------------------
+
+#: environment variable naming the folder for rescue checkpoints (default: the temp dir)
+RESCUE_ENV = "NLDEM_RESCUE_DIR"
+
+
+def rescue_dir(out) -> Path:
+    """Where a run whose output folder cannot take its checkpoint writes it (with its
+    ``config.toml``): ``$NLDEM_RESCUE_DIR`` or ``<tempdir>/nldem-rescue``, then
+    ``<folder name>-<hash of its absolute path>``. ``nldem resume DIR`` looks there too."""
+    import hashlib
+    import os
+    import tempfile
+
+    base = os.environ.get(RESCUE_ENV) or os.path.join(tempfile.gettempdir(), "nldem-rescue")
+    p = os.path.normpath(os.path.abspath(out))
+    h = hashlib.sha256(os.fsencode(p)).hexdigest()[:12]
+    return Path(base) / f"{os.path.basename(p) or 'run'}-{h}"
+
+
+def _drop_rescue(out: Path) -> None:
+    import shutil
+
+    r = rescue_dir(out)
+    if r.is_dir():
+        shutil.rmtree(r, ignore_errors=True)
+
+
+def _estimate(st: _RunState, frames_left: int | None = None) -> dict:
+    """Bytes the run's outputs still need: ``vtk`` (frames left × ``frame``), ``checkpoint``,
+    ``history`` (history.csv, twice: the atomic rewrite holds the old and the new file) and
+    ``total``; ``frames`` left."""
+    from ..checkpoint import estimate_checkpoint_bytes
+    from ..io.vtk import estimate_frame_bytes
+
+    sim, cfg = st.sim, st.cfg
+    frames = cfg["output"]["vtk_frames"]
+    if frames_left is None:
+        frames_left = frames + 2 if frames > 0 else 0  # + the first and the last frame
+        if st.vtk is not None:
+            frames_left = max(0, frames_left - len(st.vtk.particle_frames))
+        elif st.meta and st.meta.get("vtk"):
+            frames_left = max(0, frames_left - len(st.meta["vtk"].get("particles", [])))
+    frame = estimate_frame_bytes(sim.p.n, sim.b.nb)
+    rows = max(1, st.est_steps // max(1, cfg["output"]["history_every"]))
+    cols = len(st.scen.columns)
+    ckpt = estimate_checkpoint_bytes(sim, rows, cols)
+    hist = 2 * rows * cols * 24
+    vtk = frames_left * frame
+    return {"vtk": vtk, "frame": frame, "frames": frames_left, "checkpoint": ckpt,
+            "history": hist, "total": vtk + ckpt + hist}
+
+
+def _estimate_text(e: dict, frames: int) -> str:
+    from ..io.atomic import format_bytes as fb
+
+    vtk = (f"VTK {e['frames']} frames (output.vtk_frames = {frames}) × ~{fb(e['frame'])} = "
+           f"{fb(e['vtk'])}" if frames > 0 else "VTK none (output.vtk_frames = 0)")
+    return f"{vtk}, checkpoint ~{fb(e['checkpoint'])}, history ~{fb(e['history'])}"
+
+
+#: a run is refused when the free space is below this fraction of its output estimate (the
+#: estimate is for the longest possible run, output.vtk_frames being spread over it; a run that
+#: breaks early writes fewer frames) and warned about below the whole estimate
+REFUSE_BELOW = 0.5
+
+
+def _check_space(st: _RunState, resume: bool, fresh_dir: bool, quiet: bool = False) -> None:
+    """Estimate the output size (``st.estimate``); refuse to start (InsufficientSpaceError)
+    when the output folder's free space is clearly too small (below :data:`REFUSE_BELOW` × the
+    estimate), warn (stderr and the summary's ``warnings``) when it is below the estimate. A
+    refused fresh run leaves no folder it created behind."""
+    from ..errors import InsufficientSpaceError
+    from ..io.atomic import format_bytes, free_bytes
+
+    cfg = st.cfg
+    max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
+    st.est_steps = int(min(max_steps, np.ceil(st.scen.max_time() / st.sim.dt)))
+    st.estimate = e = _estimate(st)
+    free = free_bytes(st.out)
+    if free is None or free >= e["total"]:
+        return
+    frames = cfg["output"]["vtk_frames"]
+    what = (f"{format_bytes(free)} free, the longest run needs about {format_bytes(e['total'])} "
+            f"({_estimate_text(e, frames)})")
+    if free >= REFUSE_BELOW * e["total"]:
+        w = (f"little free space for the outputs in {st.out}: {what}; if it runs out, the run "
+             f"stops with a checkpoint to resume from")
+        st.summary_extra["warnings"] = list(st.summary_extra.get("warnings", [])) + [w]
+        if not quiet:
+            print(f"nldem: warning: {w}", file=sys.stderr)
+        return
+    if resume:
+        todo = (f"free space, or lower output.vtk_frames in {st.out / 'config.toml'}, then "
+                f"`nldem resume {st.out}` again")
+    else:
+        todo = "free space, lower output.vtk_frames (--set output.vtk_frames=N), or use another --out"
+        if fresh_dir:
+            import contextlib
+
+            with contextlib.suppress(OSError):
+                (st.out / "config.toml").unlink()
+                st.out.rmdir()
+    raise InsufficientSpaceError(f"not enough free space for the outputs in {st.out}: {what}; {todo}")
+
+
+def _save(st: _RunState, path: Path, rows: dict | None = None) -> Path:
+    """A checkpoint of the current state (+ whether the run is done, + the VTK frames so far)."""
+    from ..checkpoint import save_checkpoint
+
+    extra = {"finished": bool(st.done), "vtk": st.vtk.state() if st.vtk is not None else None}
+    return save_checkpoint(path, st.sim, st.scen, st.rows if rows is None else rows, extra=extra)
+
+
+def _emergency_checkpoint(st: _RunState) -> tuple[Path | None, list]:
+    """Write the checkpoint into the output folder, or else into :func:`rescue_dir` (with the
+    config); (its path or None, [(place, error)] of the places that failed)."""
+    from ..io.config import dump_config
+
+    failed = []
+    if st.out.is_dir():
+        try:
+            return _save(st, st.out / "checkpoint.npz"), failed
+        except OSError as exc:
+            failed.append((st.out, exc))
+    r = rescue_dir(st.out)
+    try:
+        r.mkdir(parents=True, exist_ok=True)
+        dump_config(st.cfg, r / "config.toml")
+        return _save(st, r / "checkpoint.npz"), failed
+    except OSError as exc:
+        failed.append((r, exc))
+    return None, failed
+
+
+def _output_failure(st: _RunState | None, exc: OSError, out: Path, resume: bool):
+    """The OutputError (one line) for a failed write, after writing the checkpoint (and a
+    partial summary) where they fit."""
+    import contextlib
+
+    from ..errors import OutputError
+    from ..io.atomic import describe_os_error, format_bytes, is_space_error
+
+    if st is not None:
+        out = st.out
+    path = getattr(exc, "output_path", None) or exc.filename or out
+    cause, todo = describe_os_error(exc, out)
+    first = f"cannot write {path}: {cause}"
+    if st is None:
+        again = f"`nldem resume {out}` again" if resume else "run again"
+        return OutputError(f"{first}; nothing was run; {todo} and {again}")
+    _close_progress(st)
+    sim = st.sim
+    saved, failed = _emergency_checkpoint(st)
+    with contextlib.suppress(Exception):  # best effort: the disk may take nothing more
+        if st.out.is_dir() and st.hist is not None and st.monitor is not None:
+            _partial_summary(st, "output error", time.perf_counter() - (st.t0 or time.perf_counter()),
+                             error=first, checkpoint=saved)
+    parts = [first, f"stopped at step {sim.step_count} (t = {sim.time:.6g} s)"]
+    if saved is not None:
+        away = "" if saved.parent == st.out else f" ({out} could not take it)"
+        parts.append(f"checkpoint written to {saved}{away}")
+    else:
+        tried = ", ".join(f"{d} ({describe_os_error(e, d)[0]})" for d, e in failed)
+        parts.append(f"no checkpoint could be written (tried {tried})")
+    frames = st.cfg["output"]["vtk_frames"]
+    if is_space_error(exc):
+        e = _estimate(st)
+        need = f"the rest of the run needs up to {format_bytes(e['total'])} ("
+        if frames > 0:
+            need += (f"VTK: up to {e['frames']} more frames of ~{format_bytes(e['frame'])}, "
+                     f"output.vtk_frames = {frames} (lower it in {out / 'config.toml'} to need "
+                     f"less); ")
+        parts.append(need + f"checkpoint ~{format_bytes(e['checkpoint'])})")
+    if saved is not None:
+        again = f"continue with `nldem resume {out}`"
+        if not out.is_dir():
+            again += " (it recreates the folder)"
+        parts.append(f"{todo}, then {again}")
+    else:
+        parts.append(f"{todo} and run again")
+    return OutputError("; ".join(parts))
+
+
+# --- the stages -----------------------------------------------------------------------------------
 
 def _prepare_output(source, overrides, out_dir, overwrite, resume):
-    """(resolved config, output directory, (meta, arrays) of the checkpoint or None).
+    """(resolved config, output directory, (meta, arrays) of the checkpoint or None, whether
+    this call created the directory or found it empty).
 
     A fresh run resolves ``source`` + ``overrides``, creates the directory (refusing a non-empty
-    one unless ``overwrite``) and writes ``config.toml`` there first; a resumed one reads the
-    directory's ``config.toml`` and ``checkpoint.npz``."""
-    from ..checkpoint import load_checkpoint
-
+    one unless ``overwrite``), writes ``config.toml`` there first and forgets any rescue
+    checkpoint of an earlier run there; a resumed one reads the directory's ``config.toml`` and
+    the newer of its ``checkpoint.npz`` and the one in :func:`rescue_dir` (written when the
+    directory could not take it; with the directory gone, it is made again from the rescue
+    copy of ``config.toml``)."""
     if resume:
         out = Path(out_dir)
-        if not (out / "config.toml").is_file():
-            raise ConfigError(f"cannot resume {out}: no config.toml there")
-        return load_config(out / "config.toml"), out, load_checkpoint(out / "checkpoint.npz")
+        cfg, checkpoint = _resume_source(out)
+        return cfg, out, checkpoint, False
     cfg = load_config(source, overrides)
+    out_p = Path(out_dir)
+    fresh = not out_p.exists() or (out_p.is_dir() and not any(out_p.iterdir()))
     out = prepare_output_dir(out_dir, overwrite=overwrite)
     dump_config(cfg, out / "config.toml")
-    return cfg, out, None
+    _drop_rescue(out)
+    return cfg, out, None, fresh
+
+
+def _resume_source(out: Path):
+    import shutil
+
+    from ..checkpoint import CheckpointError, load_checkpoint
+
+    rescue = rescue_dir(out)
+    conf, rconf = out / "config.toml", rescue / "config.toml"
+    use_rescue = rconf.is_file() and (rescue / "checkpoint.npz").is_file()
+    if use_rescue and conf.is_file() and conf.read_bytes() != rconf.read_bytes():
+        use_rescue = False  # a rescue left by another run of the same folder name
+    if not conf.is_file():
+        if not use_rescue:
+            raise ConfigError(f"cannot resume {out}: no config.toml there")
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(rconf, conf)
+        except OSError as exc:
+            exc.output_path = str(conf)
+            raise
+    found, errors = [], []
+    for f in [out / "checkpoint.npz"] + ([rescue / "checkpoint.npz"] if use_rescue else []):
+        if f.is_file():
+            try:
+                found.append(load_checkpoint(f))
+            except CheckpointError as exc:
+                errors.append(exc)
+    if not found:
+        if errors:
+            raise errors[0]
+        load_checkpoint(out / "checkpoint.npz")  # raises "no checkpoint at ..."
+    return load_config(conf), max(found, key=lambda c: c[0]["step"])
 
 
 def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
@@ -277,6 +525,7 @@ def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
     t_setup = time.perf_counter()
     scen, sim, extra = build(cfg)
     rows = {c: [] for c in scen.columns}
+    meta = None
     if checkpoint is not None:
         meta, arrays = checkpoint
         if meta["scenario"] != scen.name:
@@ -284,12 +533,31 @@ def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
         rows = restore(sim, scen, meta, arrays)
     return _RunState(cfg=cfg, out=out, threads=threads, scen=scen, sim=sim, spec=extra["specimen"],
                      dt_crit=extra["critical_time_step"], rows=rows,
-                     setup_s=time.perf_counter() - t_setup)
+                     setup_s=time.perf_counter() - t_setup, meta=meta,
+                     done=bool(meta and meta.get("finished")))
+
+
+def _vtk_state(out: Path, meta: dict | None) -> dict | None:
+    """The VTK frames of a resumed run: those of its checkpoint, up to the first whose file is
+    missing (a removed folder: numbering starts again where the files stop)."""
+    state = (meta or {}).get("vtk")
+    if not state:
+        return None
+    keep = {}
+    for kind in ("particles", "bonds"):
+        entries = []
+        for t, f in state.get(kind, []):
+            if not (out / f).is_file():
+                break
+            entries.append((t, f))
+        keep[kind] = entries
+    return keep
 
 
 def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
     """The history writer (holding the rows so far, written at once: a resumed run's
-    history.csv then matches its checkpoint), the VTK series (first frame of a fresh run), the
+    history.csv then matches its checkpoint), the VTK series (first frame of a fresh run; on a
+    resumed one, the frame of the checkpoint's step if it is due and was not written), the
     instability monitor and the progress bar."""
     from ..monitor import Monitor
 
@@ -298,11 +566,10 @@ def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
     for k in range(len(st.rows[scen.columns[0]])):
         st.hist.append({c: st.rows[c][k] for c in scen.columns})
     st.hist.flush()
-    st.vtk = VtkSeries(st.out, prefix=scen.name)
-    st.every = cfg["output"]["history_every"]
-    max_steps = cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
-    est_steps = int(min(max_steps, np.ceil(scen.max_time() / sim.dt)))
     frames = cfg["output"]["vtk_frames"]
+    st.vtk = VtkSeries(st.out, prefix=scen.name, state=_vtk_state(st.out, st.meta) if resume else None)
+    st.every = cfg["output"]["history_every"]
+    est_steps = st.est_steps
     st.frame_every = max(1, est_steps // frames) if frames > 0 else 0
     st.monitor = Monitor(sim)
     if cfg["output"]["progress"] and not quiet:
@@ -310,17 +577,21 @@ def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
 
         st.progress = tqdm(total=est_steps, initial=sim.step_count, unit="step", desc=scen.name,
                            leave=False, mininterval=1.0, miniters=max(1, 200 // st.every) * st.every)
-    if frames > 0 and not resume:
-        write_frame(st.vtk, sim)
+    if frames > 0:
+        if not resume:
+            write_frame(st.vtk, sim)
+        elif sim.step_count == 0 or sim.step_count % st.frame_every < st.every:
+            write_frame(st.vtk, sim, only_missing=True)
 
 
-def _partial_summary(st: _RunState, reason: str, wall: float) -> dict:
+def _partial_summary(st: _RunState, reason: str, wall: float, **extra) -> dict:
     """Flush the history and write a summary with ``complete: false`` and ``stopped_by``."""
     st.hist.flush()
     summ = _common_summary(st.scen, st.sim, st.spec, st.dt_crit, wall, st.setup_s, st.threads,
                            complete=False, ejected=st.monitor.ejected.sum(),
                            steps_run=st.steps_this_run)
     summ["stopped_by"] = reason
+    summ.update({k: v for k, v in extra.items() if v is not None})
     write_summary(st.out / "summary.json", summ)
     return summ
 
@@ -328,6 +599,7 @@ def _partial_summary(st: _RunState, reason: str, wall: float) -> dict:
 def _close_progress(st: _RunState) -> None:
     if st.progress is not None:
         st.progress.close()
+        st.progress = None
 
 
 def _record(st: _RunState, t0: float) -> dict:
@@ -346,17 +618,20 @@ def _record(st: _RunState, t0: float) -> dict:
 
 def _check(st: _RunState, good: dict | None, ckpt: Path, t0: float) -> None:
     """Run the instability checks; on failure write a checkpoint of the last good state (if
-    any) and a partial summary, then re-raise the InstabilityError."""
-    from ..checkpoint import save_checkpoint
+    any) and a partial summary, then re-raise the InstabilityError (those writes are best
+    effort: the instability is the message)."""
     from ..errors import InstabilityError
 
     try:
         st.monitor.check(st.sim)
     except InstabilityError:
-        if good is not None:
-            _restore_state(st.sim, good)
-            save_checkpoint(ckpt, st.sim, st.scen, {c: v[:good["nrows"]] for c, v in st.rows.items()})
-        _partial_summary(st, "instability", time.perf_counter() - t0)
+        try:
+            if good is not None:
+                _restore_state(st.sim, good)
+                _save(st, ckpt, {c: v[:good["nrows"]] for c, v in st.rows.items()})
+            _partial_summary(st, "instability", time.perf_counter() - t0)
+        except OSError:
+            pass
         _close_progress(st)
         raise
 
@@ -372,19 +647,23 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals, history_ev
     """Step, record, check, write frames, history.csv (every ``history_every_s`` s of wall
     time) and checkpoints (every ``checkpoint_every`` s) until the scenario's stop rule, the
     time limit or ``solver.max_steps``. A signal or ``stop_after_steps`` writes a checkpoint
-    and a partial summary and raises :class:`Interrupted`. Sets ``st.wall``."""
-    from ..checkpoint import save_checkpoint
+    and a partial summary and raises :class:`Interrupted`. Sets ``st.wall``.
 
+    The stop rule is evaluated right after each step's checks (``st.done``), so a checkpoint
+    written at any later point of that step — periodic, on a signal, or after a failed write —
+    knows whether the run had ended there."""
     sim, scen, every = st.sim, st.scen, st.every
     ckpt = st.out / "checkpoint.npz"
     t_max = scen.max_time()
     max_steps = st.cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
     good = None  # in-memory copy of the last state that passed the checks
-    t0 = time.perf_counter()
+    t0 = st.t0 = time.perf_counter()
     t_ckpt = t_hist = t0
     while True:
         row = _record(st, t0)
         _check(st, good, ckpt, t0)
+        st.done = bool(scen.should_stop(sim, st.rows) or sim.time >= t_max
+                       or sim.step_count >= max_steps)
         if sim.step_count % (100 * every) < every:
             good = _copy_state(sim, len(st.rows[scen.columns[0]]))
         if st.frame_every and sim.step_count % st.frame_every < every:
@@ -392,32 +671,49 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals, history_ev
         _show_progress(st, row)
         now = time.perf_counter()
         if checkpoint_every > 0 and now - t_ckpt >= checkpoint_every:
-            save_checkpoint(ckpt, sim, scen, st.rows)
+            _save(st, ckpt)
             st.hist.flush()
             t_ckpt = t_hist = now
         elif history_every_s > 0 and now - t_hist >= history_every_s:
             st.hist.flush()
             t_hist = now
         if signals.caught or (stop_after_steps and st.steps_this_run >= stop_after_steps):
-            save_checkpoint(ckpt, sim, scen, st.rows)
+            _save(st, ckpt)
             _close_progress(st)
             _partial_summary(st, f"signal {signals.caught}" if signals.caught else "step limit", now - t0)
             raise Interrupted(f"run interrupted ({signals.caught or 'step limit'}) at step "
                               f"{sim.step_count}, t = {sim.time:.6g} s; checkpoint written: "
                               f"continue with `nldem resume {st.out}`")
-        if scen.should_stop(sim, st.rows) or sim.time >= t_max or sim.step_count >= max_steps:
+        if st.done:
             break
     st.wall = time.perf_counter() - t0
 
 
+def _output_bytes(out: Path) -> int:
+    """Bytes of the files in the run folder (not summary.json, not temporary files)."""
+    total = 0
+    for f in out.iterdir():
+        if f.name == "summary.json" or f.name.startswith("."):
+            continue
+        try:
+            if f.is_file():
+                total += f.stat().st_size
+        except OSError:
+            pass
+    return total
+
+
 def _finish(st: _RunState) -> dict:
-    """Close the history, write the last VTK frame, the plot(s), the break events and, last,
-    ``summary.json``; return the summary."""
+    """Close the history, write the last VTK frame (unless the loop just wrote one at this
+    time), the plot(s), the break events and, last, ``summary.json`` (with ``output_bytes``:
+    the bytes in the folder besides it; ``output_bytes_vtk``; ``output_estimate_bytes``: the
+    estimate made before the run); return the summary."""
     sim, scen, out = st.sim, st.scen, st.out
     _close_progress(st)
+    st.done = True  # a checkpoint from here on (after a failed write) needs no more steps
     st.hist.close()
     if st.cfg["output"]["vtk_frames"] > 0:
-        write_frame(st.vtk, sim)
+        write_frame(st.vtk, sim, only_missing=True)
     history = {c: np.asarray(v) for c, v in st.rows.items()}
     summary = _common_summary(scen, sim, st.spec, st.dt_crit, st.wall, st.setup_s, st.threads,
                               ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
@@ -430,7 +726,13 @@ def _finish(st: _RunState) -> dict:
         from ..io.atomic import atomic_savez
 
         atomic_savez(out / "break_events.npz", **sim.events.arrays())
+    summary.update(st.summary_extra or {})
+    summary["output_bytes"] = _output_bytes(out)
+    summary["output_bytes_vtk"] = st.vtk.bytes_written() if st.cfg["output"]["vtk_frames"] > 0 else 0
+    if st.estimate is not None:
+        summary["output_estimate_bytes"] = st.estimate["total"]
     write_summary(out / "summary.json", summary)
+    _drop_rescue(out)
     return summary
 
 
