@@ -7,9 +7,17 @@ memoises within a calibration, consults the disk cache, submits the misses concu
 counts the distinct runs against the budget.
 
 Cache: every run is keyed by ``sha256`` of the canonical JSON (sorted keys, no spaces) of its
-fully resolved nldem config; ``<runs>/<hash>/summary.json`` (written last by the runner, so its
-presence means the run finished) is the cached result. A plain-function evaluator is keyed by the
-canonical JSON of ``{"test": ..., "params": ...}`` instead.
+fully resolved nldem config; ``<runs>/<hash>/summary.json`` with ``complete: true`` (written last
+and atomically by the runner, so it means the run finished) is the cached result. A run folder
+without one — a worker or a whole campaign killed mid-run, a run stopped with a partial summary
+(``complete: false``: a signal, a full disk) — is not a result: the run is computed again (the
+stale summary removed first). A plain-function evaluator is keyed by the canonical JSON of
+``{"test": ..., "params": ...}`` instead (its summary, written atomically, is always whole).
+
+Faults: a Dask worker that dies mid-run (killed, out of memory) is replaced by its nanny and the
+scheduler runs the task again (up to ``distributed.scheduler.allowed-failures`` deaths per task,
+3 by default); a campaign killed and started again computes only the runs without a cached
+result.
 """
 from __future__ import annotations
 
@@ -62,9 +70,15 @@ class RunRecord:
 
 
 def dem_task(cfg: dict, run_dir: str) -> dict:
-    """Run one simulation (on a Dask worker or here); returns its summary."""
+    """Run one simulation (on a Dask worker or here); returns its summary. A summary left in
+    ``run_dir`` by an earlier attempt is removed first, so none is there until this run ends."""
     from ..scenarios.runner import run
 
+    stale = Path(run_dir) / "summary.json"
+    try:
+        stale.unlink()
+    except FileNotFoundError:
+        pass
     return run(cfg, None, out_dir=run_dir, quiet=True, overwrite=True)
 
 
@@ -85,12 +99,14 @@ class DemEvaluator:
         return config_hash(cfg), cfg
 
     def lookup(self, key: str) -> dict | None:
+        """The cached summary of a finished run (``complete: true``), else None."""
         f = self.runs_dir / key / "summary.json"
         if f.is_file():
             try:
-                return read_summary(f)
+                s = read_summary(f)
             except (OSError, ValueError):
                 return None
+            return s if isinstance(s, dict) and s.get("complete") is True else None
         return None
 
     def submit(self, client, key: str, payload) -> Any:
@@ -126,7 +142,10 @@ class FunctionEvaluator:
         if self.runs_dir is None:
             return None
         f = self.runs_dir / key / "summary.json"
-        return read_summary(f) if f.is_file() else None
+        try:
+            return read_summary(f) if f.is_file() else None
+        except (OSError, ValueError):  # not a whole summary: evaluate again
+            return None
 
     def submit(self, client, key: str, payload) -> Any:
         fn = _call_fn
