@@ -84,6 +84,35 @@ def test_exception_mid_write_keeps_previous_file(tmp_path):
             pass
 
 
+def test_a_failed_write_names_its_destination_and_leaves_no_temporary_file(tmp_path, monkeypatch):
+    """An OSError from a writer (here ENOSPC from the write itself, and ENOENT from a removed
+    folder) carries ``output_path``: the destination, not the temporary file."""
+    import errno
+
+    from nldem.io.atomic import describe_os_error, format_bytes, free_bytes, is_space_error
+
+    p = tmp_path / "f.txt"
+    atomic_write_text(p, "old\n")
+    with pytest.raises(OSError) as exc:
+        with atomic_open(p, "w") as f:
+            f.write("new")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert exc.value.output_path == str(p) and is_space_error(exc.value)
+    assert describe_os_error(exc.value, tmp_path) == ("no space left on device",
+                                                      "free space on that file system")
+    assert p.read_text() == "old\n"
+    _only(tmp_path, "f.txt")
+    gone = tmp_path / "gone"
+    with pytest.raises(FileNotFoundError) as exc:
+        atomic_savez(gone / "checkpoint.npz", a=np.zeros(2))
+    assert exc.value.output_path == str(gone / "checkpoint.npz")
+    assert describe_os_error(exc.value, gone)[0] == f"the output folder '{gone}' was removed"
+    cause, todo = describe_os_error(PermissionError(errno.EACCES, "Permission denied"), tmp_path)
+    assert "permission denied" in cause and "writable" in todo
+    assert free_bytes(gone / "not" / "yet") > 0 and free_bytes(tmp_path) > 0  # nearest parent
+    assert format_bytes(2_500_000) == "2.5 MB" and format_bytes(999) == "999 B"
+
+
 def test_prepare_output_dir(tmp_path):
     d = prepare_output_dir(tmp_path / "out" / "run1")
     assert d.is_dir()
