@@ -340,3 +340,47 @@ def test_real_engine_two_stage_calibration_on_local_cluster(tmp_path):
     (tmp_path / "report.json").write_text(json.dumps(rep))
     assert again["runs_new"] == 0 and again["runs_cached"] == rep["runs_total"]
     assert again["parameters"] == rep["parameters"]
+
+
+def test_a_sweep_whose_table_cannot_be_written_says_so_in_one_line_and_reruns_from_cache(
+        tmp_path, monkeypatch):
+    """The campaign's own outputs fail (no space for sweep.csv): an OutputError (exit 1) naming
+    the file and the cache; run again once there is space, no point is evaluated twice."""
+    import errno
+    import tempfile
+
+    import tomli_w
+
+    from nldem.errors import OutputError
+
+    cfg = config()
+    cfg["sweep"] = {"values": {"contact.friction": [0.1, 0.2, 0.3]}, "tests": ["shear"]}
+    cfgfile = tmp_path / "cal.toml"
+    cfgfile.write_text(tomli_w.dumps(cfg))
+    out = tmp_path / "s"
+    calls = []
+
+    def counting(test, params):
+        calls.append(test)
+        return surrogate(test, params)
+
+    real = tempfile.mkstemp
+
+    def full(*a, dir=None, **k):
+        if dir is not None and os.path.abspath(dir) == str(out):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        return real(*a, dir=dir, **k)
+
+    ap = argparse.ArgumentParser()
+    register(ap.add_subparsers(dest="command"))
+    args = ap.parse_args(["sweep", str(cfgfile), "--workers", "0", "--out", str(out), "--quiet"])
+    monkeypatch.setattr(tempfile, "mkstemp", full)
+    with pytest.raises(OutputError) as exc:
+        handle_sweep(args, evaluate=counting)
+    msg = str(exc.value)
+    assert msg.startswith(f"cannot write {out / 'sweep.csv'}: no space left on device; ")
+    assert f"cached in {out}/runs" in msg and "run the same command again" in msg
+    assert exc.value.exit_code == 1 and len(calls) == 3
+    monkeypatch.setattr(tempfile, "mkstemp", real)
+    assert handle_sweep(args, evaluate=counting) == 0
+    assert len(calls) == 3 and len(list(csv.DictReader(open(out / "sweep.csv")))) == 3

@@ -9,6 +9,8 @@ from __future__ import annotations
 import json
 import sys
 
+from ..errors import NldemError
+
 _CLUSTER_HELP = ("Runs execute concurrently on a Dask LocalCluster of --workers processes "
                  "(one thread each), or on an existing Dask cluster with --scheduler.")
 
@@ -45,6 +47,19 @@ def register(subparsers):
     return c, s
 
 
+def _output_error(exc: OSError, args):
+    """A failed write of the campaign's own outputs as one line (OutputError, exit 1): the runs
+    already finished are in the cache, so the same command, once the cause is fixed, goes on."""
+    from ..errors import OutputError
+    from ..io.atomic import describe_os_error
+
+    cause, todo = describe_os_error(exc, args.out)
+    cache = args.cache or f"{args.out}/runs"
+    return OutputError(f"cannot write {exc.output_path}: {cause}; the finished runs are cached in "
+                       f"{cache}: {todo}, then run the same command again (it computes only the "
+                       f"runs not yet finished)")
+
+
 def _client(args):
     from .runs import make_client
 
@@ -65,6 +80,10 @@ def handle_calibrate(args, evaluate=None, out=None) -> int:
     try:
         report = calibrate(spec, evaluate=evaluate, out_dir=args.out, client=client,
                            cache_dir=args.cache, quiet=args.quiet or args.json)
+    except OSError as exc:
+        if getattr(exc, "output_path", None) is None or isinstance(exc, NldemError):
+            raise
+        raise _output_error(exc, args) from exc
     finally:
         close_client(client)
     if args.json:
@@ -87,6 +106,10 @@ def handle_sweep(args, evaluate=None, out=None) -> int:
     try:
         sweep(spec, evaluate=evaluate, out_dir=args.out, client=client, cache_dir=args.cache,
               quiet=args.quiet)
+    except OSError as exc:
+        if getattr(exc, "output_path", None) is None or isinstance(exc, NldemError):
+            raise
+        raise _output_error(exc, args) from exc
     finally:
         close_client(client)
     return 0
