@@ -11,6 +11,19 @@ plotting tool can follow the curve of a long run, and a run killed without warni
 rows up to a few seconds before the kill. Wall time rather than VTK frames: frames may be off
 (``output.vtk_frames = 0``) and are spaced in steps, not seconds. Each write rewrites the whole
 file (about 0.08 s for 100 000 rows, measured), so 5 s costs under 2% even then.
+
+Output faults. Before the run, the output size is estimated (VTK frames × an estimated frame
+size, the checkpoint, the history; for the longest possible run): below half of it free, the
+run is refused (InsufficientSpaceError, naming ``output.vtk_frames``), below all of it, warned
+about. During the run every failed write — a full disk, a quota, the folder removed or made
+read-only — stops it, VTK and PNG included (policy: those failures hit every file of the
+folder, and a resumed run then completes the frame series rather than leaving a gap): the
+checkpoint is written into the folder or, if it cannot take it, into :func:`rescue_dir`; a
+partial summary where it fits; then an OutputError with one line naming the file, the cause,
+where the checkpoint is and what to do. ``nldem resume DIR`` takes the newer checkpoint of the
+two and ends as the run would have without the fault (history.csv byte-identical, the same
+frames). ``summary.json`` reports ``output_bytes`` (the folder), ``output_bytes_vtk`` and
+``output_estimate_bytes``.
 """
 from __future__ import annotations
 
