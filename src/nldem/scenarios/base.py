@@ -5,7 +5,8 @@ A scenario is a small object with hooks; :func:`nldem.scenarios.runner.run` driv
 * ``walls(specimen)``: the rigid walls and their initial velocities;
 * ``start(sim)``: anything to set after the Simulation exists;
 * ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps; the
-  runner adds the energy budget (``ENERGY_COLUMNS``, appended to every scenario's ``columns``);
+  runner adds the energy budget (:meth:`history_row`; ``history_columns`` = ``columns`` +
+  ``ENERGY_COLUMNS``);
 * ``should_stop(sim, history)``: the stop rule;
 * ``summarize(sim, history)``: the scenario's figures for ``summary.json``;
 * ``plot(sim, history, path)``: the PNG of the curve at ``path`` (and any other figure of the
@@ -27,13 +28,12 @@ ENERGY_COLUMNS = ("energy_external", "energy_kinetic", "energy_bonds", "energy_c
 
 class Scenario:
     name = "base"
-    columns: tuple[str, ...] = ("step", "time") + ENERGY_COLUMNS
+    columns: tuple[str, ...] = ("step", "time")
 
-    def __init_subclass__(cls, **kw):
-        super().__init_subclass__(**kw)
-        own = cls.__dict__.get("columns")
-        if own is not None and not set(ENERGY_COLUMNS) <= set(own):
-            cls.columns = tuple(own) + ENERGY_COLUMNS
+    @property
+    def history_columns(self) -> tuple[str, ...]:
+        """The columns of ``history.csv``: the scenario's own, then the energy budget."""
+        return tuple(self.columns) + ENERGY_COLUMNS
 
     def __init__(self, cfg):
         self.cfg = cfg

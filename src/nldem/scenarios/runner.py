@@ -333,7 +333,7 @@ def _estimate(st: _RunState, frames_left: int | None = None) -> dict:
             frames_left = max(0, frames_left - len(st.meta["vtk"].get("particles", [])))
     frame = estimate_frame_bytes(sim.p.n, sim.b.nb)
     rows = max(1, st.est_steps // max(1, cfg["output"]["history_every"]))
-    cols = len(st.scen.columns)
+    cols = len(st.scen.history_columns)
     ckpt = estimate_checkpoint_bytes(sim, rows, cols)
     hist = 2 * rows * cols * 24
     vtk = frames_left * frame
@@ -538,7 +538,7 @@ def _build_or_restore(cfg, out: Path, checkpoint) -> _RunState:
     threads = set_threads(cfg["solver"]["threads"])
     t_setup = time.perf_counter()
     scen, sim, extra = build(cfg)
-    rows = {c: [] for c in scen.columns}
+    rows = {c: [] for c in scen.history_columns}
     meta = None
     if checkpoint is not None:
         meta, arrays = checkpoint
@@ -576,9 +576,9 @@ def _open_outputs(st: _RunState, quiet: bool, resume: bool) -> None:
     from ..monitor import Monitor
 
     cfg, scen, sim = st.cfg, st.scen, st.sim
-    st.hist = HistoryWriter(st.out / "history.csv", scen.columns)
-    for k in range(len(st.rows[scen.columns[0]])):
-        st.hist.append({c: st.rows[c][k] for c in scen.columns})
+    st.hist = HistoryWriter(st.out / "history.csv", scen.history_columns)
+    for k in range(len(st.rows[scen.history_columns[0]])):
+        st.hist.append({c: st.rows[c][k] for c in scen.history_columns})
     st.hist.flush()
     frames = cfg["output"]["vtk_frames"]
     st.vtk = VtkSeries(st.out, prefix=scen.name, state=_vtk_state(st.out, st.meta) if resume else None)
@@ -625,7 +625,7 @@ def _record(st: _RunState, t0: float) -> dict:
     if getattr(scen, "peak_step", None) == sim.step_count:
         st.peak_wall = time.perf_counter() - t0
     st.hist.append(row)
-    for c in scen.columns:
+    for c in scen.history_columns:
         st.rows[c].append(row.get(c, np.nan))
     return row
 
@@ -679,7 +679,7 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals, history_ev
         st.done = bool(scen.should_stop(sim, st.rows) or sim.time >= t_max
                        or sim.step_count >= max_steps)
         if sim.step_count % (100 * every) < every:
-            good = _copy_state(sim, len(st.rows[scen.columns[0]]))
+            good = _copy_state(sim, len(st.rows[scen.history_columns[0]]))
         if st.frame_every and sim.step_count % st.frame_every < every:
             write_frame(st.vtk, sim)
         _show_progress(st, row)
