@@ -127,3 +127,35 @@ def test_many_sphere_runs_close_the_budget(tmp_path, scenario, over):
     else:
         assert s["energy_broken"] > 0 and s["energy_friction"] > 0
     assert (tmp_path / f"{scenario}_energy.png").stat().st_size > 10_000
+
+
+def test_external_force_and_a_clamped_particle_are_external_work():
+    """f_ext on a free sphere: its work is F²T²/(2m) = the kinetic energy; a particle clamped
+    at v_fixed pulls a bond: the work of the force that holds it closes the budget."""
+    s = bond_pair(radius=R, dt=2e-8, options=LawOptions(restitution=0.3))
+    s.b.intact[:] = 0  # two free spheres (apart: a broken bond pulls nothing)
+    s.p.x[0, 0] += 1e-5
+    F, m = 1e-3, s.p.m[0]
+    s.p.f_ext[0] = (F, 0.0, 0.0)
+    nsteps = 1000
+    s.run(nsteps)
+    T = nsteps * s.dt
+    e = s.energy()
+    assert e["energy_kinetic"] == pytest.approx(F**2 * T**2 / (2 * m), rel=1e-3)
+    assert abs(e["energy_residual"]) < 1e-9 * e["energy_external"]
+
+    s = bond_pair(radius=R, dt=2e-8, options=LawOptions(restitution=0.3, poisson_term=False,
+                                                         shear_term=False))
+    s.p.fixed[1] = 1
+    s.p.v_fixed[1] = (-0.01, 0.0, 0.0)  # j (at −x) is pulled away at 1 cm/s
+    s.run(3000)
+    assert s.p.v[1, 0] == -0.01 and s.p.w[1].tolist() == [0.0, 0.0, 0.0]
+    assert s.p.x[1, 0] == pytest.approx(s.p.x0[1, 0] - 0.01 * 3000 * s.dt, rel=1e-9)
+    e = s.energy()
+    # i is dragged along: both end at 1 cm/s (the damped bond's ringing has died out), the
+    # holding force's work being their kinetic energy plus what the dashpot took
+    assert e["energy_kinetic"] == pytest.approx(0.5 * (s.p.m[0] + s.p.m[1]) * 0.01**2, rel=0.02)
+    assert e["energy_external"] == pytest.approx(e["energy_kinetic"] + e["energy_viscous"],
+                                                 rel=1e-6)
+    assert e["energy_viscous"] > 0
+    assert abs(e["energy_residual"]) < 1e-9 * e["energy_external"]

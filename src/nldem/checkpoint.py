@@ -152,6 +152,8 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
     ev.position = arrays["e_position"].tolist()
     ev.criterion = arrays["e_criterion"].tolist()
     ev.normal_force = arrays["e_normal_force"].tolist()
+    ev.tangential_force = (arrays["e_tangential_force"].tolist() if "e_tangential_force" in arrays
+                           else [float("nan")] * len(ev.normal_force))  # older checkpoints
     ev.principal = arrays["e_principal_stress"].tolist()
     for k, v in meta.get("scenario_state", {}).items():
         setattr(scenario, k, v)

@@ -38,7 +38,8 @@ from .walls.plane import WallSet
 @dataclass
 class BreakEvents:
     """Bond break log: step, time [s], bond index, midpoint [m], criterion name, the bond's
-    normal force of the step before [N] (> 0 compression, < 0 tension) and the principal
+    normal force of the step before [N] (> 0 compression, < 0 tension), the magnitude of its
+    tangential force then [N] and the principal
     stresses (σ1 ≥ σ2 ≥ σ3) [Pa] of the bond tensor that broke it."""
 
     step: list = field(default_factory=list)
@@ -47,18 +48,23 @@ class BreakEvents:
     position: list = field(default_factory=list)
     criterion: list = field(default_factory=list)
     normal_force: list = field(default_factory=list)
+    tangential_force: list = field(default_factory=list)
     principal: list = field(default_factory=list)
 
     def add(self, step: int, time: float, bonds: np.ndarray, pos: np.ndarray, name: str,
-            normal_force: np.ndarray, principal: np.ndarray) -> None:
+            normal_force: np.ndarray, principal: np.ndarray, tangential_force=None) -> None:
         """Add the events of one step."""
         k = len(bonds)
-        self.extend(np.full(k, step), np.full(k, time), bonds, pos, name, normal_force, principal)
+        self.extend(np.full(k, step), np.full(k, time), bonds, pos, name, normal_force, principal,
+                    tangential_force)
 
     def extend(self, steps: np.ndarray, times: np.ndarray, bonds: np.ndarray, pos: np.ndarray,
-               name: str, normal_force: np.ndarray, principal: np.ndarray) -> None:
+               name: str, normal_force: np.ndarray, principal: np.ndarray,
+               tangential_force=None) -> None:
         """Add events of several steps at once (one row per bond; ordered as given)."""
         k = len(bonds)
+        tf = np.full(k, np.nan) if tangential_force is None else tangential_force
+        self.tangential_force.extend(np.asarray(tf, dtype=np.float64).tolist())
         self.step.extend(np.asarray(steps).tolist())
         self.time.extend(np.asarray(times).tolist())
         self.bond.extend(np.asarray(bonds).tolist())
@@ -77,6 +83,7 @@ class BreakEvents:
                 "position": np.asarray(self.position, dtype=np.float64).reshape(-1, 3),
                 "criterion": np.asarray(self.criterion, dtype="U32"),
                 "normal_force": np.asarray(self.normal_force, dtype=np.float64),
+                "tangential_force": np.asarray(self.tangential_force, dtype=np.float64),
                 "principal_stress": np.asarray(self.principal, dtype=np.float64).reshape(-1, 3)}
 
 
@@ -187,9 +194,10 @@ class Simulation:
             mid = 0.5 * (self.p.x[b.i[newly]] + self.p.x[b.j[newly]])
             # normal force of the last step on the bond (> 0 compression, < 0 tension)
             fn = np.einsum("ij,ij->i", b.force[newly], b.normal[newly])
+            ft = np.linalg.norm(b.force[newly] - fn[:, None] * b.normal[newly], axis=1)
             ps = bond_principal_stresses(b.i[newly], b.j[newly], self.p.sigma)
             b.brk_energy[newly] = b.energy[newly]
-            self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps)
+            self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps, ft)
 
     # ------------------------------------------------------------------ running
     def run(self, nsteps: int, observer=None, every: int = 1) -> None:
@@ -265,7 +273,7 @@ class Simulation:
         new = new[np.argsort(b.brk_step[new], kind="stable")]
         st = b.brk_step[new]
         self.events.extend(st, times[st - s0], new, b.brk_mid[new], name, b.brk_fn[new],
-                           b.brk_ps[new])
+                           b.brk_ps[new], b.brk_ft[new])
         b.nbroken[0] = 0
 
     # ------------------------------------------------------------------ measures

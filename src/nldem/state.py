@@ -173,8 +173,16 @@ class ParticleState(ArrayState):
         Field("d_viscous", F8, (), "energy dissipated by viscous damping at its contacts and "
               "bonds, and by the implicit part of the integrator [J]"),
         Field("d_local", F8, (), "energy dissipated by local (Cundall) damping [J]"),
-        Field("w_body", F8, (), "work of body forces (gravity) on it [J]"),
+        Field("w_body", F8, (), "external work on it other than the walls' [J]: gravity, "
+              "f_ext, and the force holding a fixed particle"),
         Field("f_loc", F8, (6,), "local damping force [N] and torque [N m] of the last step"),
+        # boundaries on particles (a pressure on the skin, clamped ends): set by scenarios
+        Field("f_ext", F8, (3,), "external force on the particle [N] (e.g. a confining pressure "
+              "on its exposed area), added by the integrator; its work is external work"),
+        Field("f_ext_last", F8, (3,), "f_ext of the last step [N] (for the trapezoidal work)"),
+        Field("fixed", I8, (), "1: the particle moves at v_fixed with no spin (clamped to a "
+              "plate); the force that holds it there is external"),
+        Field("v_fixed", F8, (3,), "prescribed velocity of a fixed particle [m/s]"),
         Field("f_imp", F8, (6,), "implicit damping correction force [N] and torque [N m] of "
               "the last step"),
         # work arrays of one step (rebuilt every step: not checkpointed)
@@ -245,6 +253,8 @@ class BondState(ArrayState):
               checkpoint=False),
         Field("brk_ps", F8, (3,), "principal stresses of the bond tensor that broke it [Pa]",
               checkpoint=False),
+        Field("brk_ft", F8, (), "magnitude of the tangential force of the step before the "
+              "break [N] (spring and extra shear)", checkpoint=False),
     )
     #: not per-bond arrays, so outside FIELDS, in the kernel view: the incidence lists and the
     #: count of breaks not yet moved into the event log ([1])

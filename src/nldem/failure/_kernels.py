@@ -5,6 +5,8 @@ fixed signatures of :mod:`nldem.failure.surface` (FN_TYPE, BOUND_TYPE): these ke
 compiled once, cached on disk (cache=True), and serve every surface, including user surfaces
 registered at run time.
 """
+import math
+
 from numba import njit, prange, types
 
 from nldem.failure.principal import principal_stresses
@@ -82,7 +84,7 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     """The break check of the compiled time loop: like :func:`check_kernel`, but it also breaks
     the bonds (B.intact[b] = 0) and records, per newly broken bond b, B.brk_step[b] = step, the
     midpoint B.brk_mid[b] [m], the normal force of the step before B.brk_fn[b] = F_b·n_b [N]
-    (compression > 0), the principal stresses B.brk_ps[b] [Pa] and the elastic work it held,
+    (compression > 0), the magnitude of its tangential force B.brk_ft[b] [N], the principal stresses B.brk_ps[b] [Pa] and the elastic work it held,
     B.brk_energy[b] = B.energy[b] [J] (what its break releases). Returns how many broke.
 
     convex: f is convex in σ, and P.fp, P.sp hold :func:`particle_yield` of this step's tensors
@@ -105,6 +107,7 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     brk_fn = B.brk_fn
     brk_ps = B.brk_ps
     brk_energy = B.brk_energy
+    brk_ft = B.brk_ft
     energy = B.energy
     count = 0
     for b in prange(bi.shape[0]):
@@ -126,8 +129,12 @@ def break_bonds(P, B, params, fn, bound, convex, step):
             brk_step[b] = step
             for c in range(3):
                 brk_mid[b, c] = 0.5 * (x[i, c] + x[j, c])
-            brk_fn[b] = force[b, 0] * normal[b, 0] + force[b, 1] * normal[b, 1] + \
+            fnb = force[b, 0] * normal[b, 0] + force[b, 1] * normal[b, 1] + \
                 force[b, 2] * normal[b, 2]
+            brk_fn[b] = fnb
+            brk_ft[b] = math.sqrt(max((force[b, 0] - fnb * normal[b, 0]) ** 2
+                                      + (force[b, 1] - fnb * normal[b, 1]) ** 2
+                                      + (force[b, 2] - fnb * normal[b, 2]) ** 2, 0.0))
             brk_ps[b, 0] = s1
             brk_ps[b, 1] = s2
             brk_ps[b, 2] = s3

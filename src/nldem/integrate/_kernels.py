@@ -62,8 +62,11 @@ def symplectic_euler(P, dt, alpha, gravity):
     """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
     local damping, gravity: body acceleration [m/s²], [3].
 
+    P.f_ext is added to the force; a particle with P.fixed = 1 moves at P.v_fixed without spin.
+
     Energy (nldem.energy): the work of the forces this kernel adds — local damping, the
-    implicit part of the damping (the applied force m a minus the explicit total) and gravity —
+    implicit part of the damping (the applied force m a minus the explicit total), gravity, f_ext
+    and the force that holds a fixed particle on its track (in P.f_imp for those) —
     over the step's displacement v Δt, trapezoidal with the last step's (P.f_loc, P.f_imp),
     into P.d_local, P.d_viscous, P.w_body; and P.ke = ½ m v·v⁺ + ½ I ω·ω⁺ (the kinetic energy
     the leapfrog reading of this scheme conserves with the trapezoidal works)."""
@@ -82,14 +85,50 @@ def symplectic_euler(P, dt, alpha, gravity):
     w_body = P.w_body
     f_loc = P.f_loc
     f_imp = P.f_imp
+    f_ext = P.f_ext
+    f_ext_last = P.f_ext_last
+    fixed = P.fixed
+    v_fixed = P.v_fixed
     n = x.shape[0]
     for i in prange(n):
-        fx = f[i, 0] + m[i] * gravity[0]
-        fy = f[i, 1] + m[i] * gravity[1]
-        fz = f[i, 2] + m[i] * gravity[2]
+        # external force (a pressure on the skin): its work over the step, trapezoidal
+        w_body[i] += 0.5 * dt * ((f_ext_last[i, 0] + f_ext[i, 0]) * v[i, 0]
+                                 + (f_ext_last[i, 1] + f_ext[i, 1]) * v[i, 1]
+                                 + (f_ext_last[i, 2] + f_ext[i, 2]) * v[i, 2])
+        for c in range(3):
+            f_ext_last[i, c] = f_ext[i, c]
+        fx = f[i, 0] + m[i] * gravity[0] + f_ext[i, 0]
+        fy = f[i, 1] + m[i] * gravity[1] + f_ext[i, 1]
+        fz = f[i, 2] + m[i] * gravity[2] + f_ext[i, 2]
         tx = t[i, 0]
         ty = t[i, 1]
         tz = t[i, 2]
+        if fixed[i] != 0:
+            # clamped: it moves at v_fixed without spin; the force holding it there is
+            # −(the force on it) + m (its acceleration), external, its work trapezoidal
+            vx, vy, vz, wx, wy, wz = v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2]
+            hx = m[i] * (v_fixed[i, 0] - vx) / dt - fx
+            hy = m[i] * (v_fixed[i, 1] - vy) / dt - fy
+            hz = m[i] * (v_fixed[i, 2] - vz) / dt - fz
+            gx, gy, gz = -inertia[i] * wx / dt - tx, -inertia[i] * wy / dt - ty, -inertia[i] * wz / dt - tz
+            w_body[i] += 0.5 * dt * ((f_imp[i, 0] + hx) * vx + (f_imp[i, 1] + hy) * vy
+                                     + (f_imp[i, 2] + hz) * vz + (f_imp[i, 3] + gx) * wx
+                                     + (f_imp[i, 4] + gy) * wy + (f_imp[i, 5] + gz) * wz)
+            w_body[i] += m[i] * (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt
+            f_imp[i, 0] = hx
+            f_imp[i, 1] = hy
+            f_imp[i, 2] = hz
+            f_imp[i, 3] = gx
+            f_imp[i, 4] = gy
+            f_imp[i, 5] = gz
+            for c in range(6):
+                f_loc[i, c] = 0.0
+            for c in range(3):
+                v[i, c] = v_fixed[i, c]
+                w[i, c] = 0.0
+                x[i, c] += v[i, c] * dt
+            ke[i] = 0.5 * m[i] * (vx * v[i, 0] + vy * v[i, 1] + vz * v[i, 2])
+            continue
         f0x, f0y, f0z, t0x, t0y, t0z = fx, fy, fz, tx, ty, tz
         if alpha != 0.0:
             fx -= alpha * abs(fx) * math.copysign(1.0, v[i, 0]) if v[i, 0] != 0.0 else 0.0
