@@ -49,3 +49,52 @@ def test_config_check_warns_before_the_run():
                                "bonds.shear_term=false")) is None
     for e in (0.1, 0.5, 0.9):  # the inverse of damping_ratio
         assert restitution_of(damping_ratio(e)) == pytest.approx(e, rel=1e-12)
+
+
+def _free_vibration(nonlocal_on: bool, windows: int = 12):
+    """A free (no walls), undamped 500-sphere cylinder started from random 1 mm/s velocities
+    (zero momentum): the mean kinetic energy over each window of two P-wave transits, and the
+    final energy budget."""
+    import numpy as np
+
+    from nldem.scenarios.runner import build
+    from nldem.simulation import Simulation
+    from nldem.walls.plane import WallSet
+
+    over = ["specimen.count=500", "contact.restitution=1.0"]
+    if not nonlocal_on:
+        over += ["bonds.poisson_term=false", "bonds.shear_term=false"]
+    _, built, _ = build(load_config("elastic", over))
+    p = built.p
+    s = Simulation(p, built.b, WallSet([], p.n), built.law, built.dt)
+    v = 1e-3 * np.random.default_rng(0).normal(size=(p.n, 3))
+    p.v[:] = v - (p.m[:, None] * v).sum(0) / p.m.sum()
+    transit = (p.x[:, 2].max() - p.x[:, 2].min()) / np.sqrt(40e9 / 2400.0)
+    per = int(2 * transit / s.dt) // 10
+    env = []
+    for _ in range(windows):
+        kes = []
+        for _ in range(10):
+            s.run(per)
+            kes.append(s.energy()["energy_kinetic"])
+        env.append(np.mean(kes))
+    return np.array(env), s.energy()
+
+
+def test_undamped_vibration_energy_drift_local_law_conserves_non_local_law_grows():
+    """Issue 14: the energy drift of an undamped many-sphere vibration, measured and bounded.
+    The local law conserves energy: the mean kinetic energy per two wave transits stays within
+    3% of its first window over 24 transits (measured 1.47%). With the non-local terms on it grows,
+    measured ×3.02 per two transits (geometric mean of windows 3–12, 9.8e-5 s each: an energy
+    rate of 11,300/s, amplitude 5,600/s; issue 21: the law's flutter, of the order of the eigenvalue
+    analysis' 11,000/s at 300 spheres in benchmarks/flutter_eigen.py); the band guards that
+    rate. The budget closes in both (bookkeeping, by construction)."""
+    import numpy as np
+
+    env, e = _free_vibration(False)
+    assert np.max(np.abs(env / env[0] - 1.0)) < 0.03
+    assert abs(e["energy_residual"]) < 1e-12 * e["energy_kinetic"]
+    env, e = _free_vibration(True)
+    rate = np.exp(np.mean(np.diff(np.log(env[2:]))))
+    assert 2.5 < rate < 5.0, rate
+    assert abs(e["energy_residual"]) < 1e-12 * e["energy_kinetic"]
