@@ -413,3 +413,19 @@ def test_thread_count_does_not_change_the_result(tmp_path):
     # thread, 0x1.dc40d1f567804p-10 at two (2 ulp; 4 ulp on a longer run). It feeds nothing back
     # into the state (which is bit for bit the same above), so only rounding is allowed here.
     assert float(two["kinetic"]) == pytest.approx(float(one["kinetic"]), rel=1e-12)
+
+
+def test_power_iteration_time_step_of_a_bond_pair_by_hand():
+    """Two equal spheres on one bond: the fastest mode is the tangential one (relative sliding
+    with rolling, effective mass (2/7) m*, stiffness k_t = k_n G/E), ω² = k_t / ((2/7) m*), so
+    the explicit limit 2/ω = 2 √((2/7) m* E / (G k_n)) = 1.656 √(m*/k_n) for ν = 0.2; the
+    Gershgorin bound is below it (a bound), and the 12,000-sphere estimates are in RESULTS.md."""
+    from nldem.integrate.timestep import gershgorin_time_step, power_time_step
+    from nldem.testing import bond_pair
+
+    s = bond_pair(options=LawOptions(restitution=0.0))
+    base = s.critical_time_step  # √(m*/k_n)
+    hand = 2.0 * np.sqrt(2.0 / 7.0 * 2.0 * (1.0 + 0.2))
+    assert power_time_step(s, iters=200) / base == pytest.approx(hand, rel=1e-4)
+    g, per_particle = gershgorin_time_step(s.p, s.b, s.walls, s.law)
+    assert g <= power_time_step(s, iters=200) and per_particle.shape == (2,)

@@ -12,3 +12,145 @@ def critical_time_step(m: np.ndarray, bi: np.ndarray, bj: np.ndarray, kn: np.nda
         raise ValueError("no bonds: cannot estimate a time step")
     mstar = m[bi] * m[bj] / (m[bi] + m[bj])
     return float(np.sqrt(np.min(mstar / kn)))
+
+
+def gershgorin_time_step(p, b, walls, law, gap: float = 0.0) -> tuple[float, np.ndarray]:
+    """Stability limit of the explicit step from a Gershgorin bound per particle [s], with the
+    walls' and the rotations' stiffness: (Δt_crit, per-particle limits [n]).
+
+    The central-difference (symplectic Euler) step is stable below Δt = 2/ω_max, ω_max² the
+    largest eigenvalue of M^{-1/2} K M^{-1/2}. Gershgorin on its 3×3 blocks (translation T and
+    rotation R of each particle; a block's norm bounded by its largest spring) bounds ω_max² by
+    the largest row sum; a pair element with stiffnesses k_n ≥ k_t, bending k_b, torsion k_tw and
+    levers a_i, a_j between i and j adds to i's rows:
+
+        T_i:  k_n/m_i + k_n/√(m_i m_j) + k_t a_i/√(m_i I_i) + k_t a_j/√(m_i I_j)
+        R_i:  (k_t a_i² + k_m)/I_i + (k_t a_i a_j + k_m)/√(I_i I_j) + k_t a_i/√(I_i m_i)
+              + k_t a_i/√(I_i m_j),   k_m = max(k_b, k_tw)
+
+    (j's terms are absent for a wall: infinite mass). Bonds use their k_n, k_t, k_b, k_tw; a wall
+    within ``gap`` [m] of a sphere adds the linear wall contact, k_n = E π R, k_t = k_n G/E
+    (:mod:`nldem.walls._kernels`). The non-local terms are not in it (they stiffen the normal
+    response by O(ν)); the safety factor covers them.
+    """
+    from ..material import SHEAR_MOD, YOUNG
+
+    m, inertia, r = p.m, p.inertia, p.r
+    n = p.n
+    if b.nb:
+        i, j = b.i, b.j
+        ai = 0.5 * (b.d0 + r[i] - r[j])
+        aj = b.d0 - ai
+        km = np.maximum(b.kb, b.ktw)
+        kn, kt = b.kn, b.kt
+        sm = np.sqrt(m[i] * m[j])
+        si = np.sqrt(inertia[i] * inertia[j])
+        t_i = (kn / m[i] + kn / sm + kt * ai / np.sqrt(m[i] * inertia[i])
+               + kt * aj / np.sqrt(m[i] * inertia[j]))
+        t_j = (kn / m[j] + kn / sm + kt * aj / np.sqrt(m[j] * inertia[j])
+               + kt * ai / np.sqrt(m[j] * inertia[i]))
+        r_i = ((kt * ai * ai + km) / inertia[i] + (kt * ai * aj + km) / si
+               + kt * ai / np.sqrt(inertia[i] * m[i]) + kt * ai / np.sqrt(inertia[i] * m[j]))
+        r_j = ((kt * aj * aj + km) / inertia[j] + (kt * ai * aj + km) / si
+               + kt * aj / np.sqrt(inertia[j] * m[j]) + kt * aj / np.sqrt(inertia[j] * m[i]))
+        T = np.bincount(i, t_i, minlength=n) + np.bincount(j, t_j, minlength=n)
+        Rr = np.bincount(i, r_i, minlength=n) + np.bincount(j, r_j, minlength=n)
+    else:
+        T = np.zeros(n)
+        Rr = np.zeros(n)
+    if len(walls):
+        young, g = law[YOUNG], law[SHEAR_MOD]
+        for k in range(len(walls)):
+            h = (p.x - walls.point[k]) @ walls.normal[k]
+            near = h < r + gap
+            kw = young * np.pi * r
+            ktw = kw * g / young
+            T += near * (kw / m + ktw * h / np.sqrt(m * inertia))
+            Rr += near * (ktw * h * h / inertia + ktw * h / np.sqrt(inertia * m))
+    w2 = np.maximum(T, Rr)
+    with np.errstate(divide="ignore"):
+        dt_i = np.where(w2 > 0, 2.0 / np.sqrt(w2), np.inf)
+    return float(np.min(dt_i)), dt_i
+
+
+def power_time_step(sim, iters: int = 60, seed: int = 0, non_local: bool = False) -> float:
+    """Stability limit of the explicit step, 2/ω_max [s], with ω_max² the largest eigenvalue of
+    M⁻¹K found by power iteration on the simulation's own kernels (bonds with their bending
+    and torsion, walls; translations and rotations; the non-local terms and damping off, the
+    state at rest): K·u is the force of a trial displacement u applied in one step from rest
+    (the incremental springs start from zero). The estimate converges from below (the Rayleigh
+    quotient); 60 iterations put it within a few percent at 12,000 spheres. ``sim`` is left as
+    it was (the kernels work on copies)."""
+    import copy
+
+    from ..assembly._kernels import gather
+    from ..bonds._kernels import bond_forces
+    from ..material import GAMMA, POISSON_ON, SHEAR_ON
+    from ..walls._kernels import wall_forces
+
+    p = copy.deepcopy(sim.p)
+    b = copy.deepcopy(sim.b)
+    b.cbond[:] = 0.0  # no dashpots
+    w = copy.deepcopy(sim.walls)
+    law_nl = sim.law.copy()
+    law_nl[GAMMA] = 0.0
+    law = law_nl.copy()
+    law[POISSON_ON] = 0.0
+    law[SHEAR_ON] = 0.0
+    dt = sim.dt
+    x0 = sim.p.x.copy()
+    n0 = sim.b.normal.copy()
+    m = p.m[:, None]
+    inertia = p.inertia[:, None]
+    rng = np.random.default_rng(seed)
+    u = rng.normal(size=(p.n, 3)) / np.sqrt(m)
+    th = rng.normal(size=(p.n, 3)) / np.sqrt(inertia)
+    lam = 0.0
+    scale = 1e-9 * float(np.mean(p.r))
+    for _ in range(iters):
+        norm = np.sqrt(np.sum(m * u * u) + np.sum(inertia * th * th))
+        u *= scale / norm * np.sqrt(np.mean(p.m))
+        th *= scale / norm * np.sqrt(np.mean(p.m))
+        p.x[:] = x0 + u
+        p.v[:] = u / dt
+        p.w[:] = th / dt
+        p.sigma[:] = 0.0
+        b.ft[:] = 0.0
+        b.moment[:] = 0.0
+        b.normal[:] = n0
+        w.history[:] = 0.0
+        w.contact_force[:] = 0.0
+        w.elastic_force[:] = 0.0
+        P, B = p.kernel(), b.kernel()
+        bond_forces(P, B, law, dt)
+        gather(P, B, True)
+        if non_local:  # the tensors of these forces, then the law with its non-local terms
+            from ..assembly._kernels import finish_stress
+
+            finish_stress(P, sim.max_magnitude)
+            b.ft[:] = 0.0
+            b.moment[:] = 0.0
+            b.normal[:] = n0
+            bond_forces(P, B, law_nl, dt)
+            gather(P, B, True)
+        if len(w):
+            # only the elastic wall force: remove the rest-overlap force of the reference state
+            wall_forces(P, w.kernel(), law, dt)
+        ku, kth = -p.f, -p.t  # K·(u, θ)
+        if len(w):  # subtract the wall forces of the reference position
+            p2 = copy.deepcopy(p)
+            p2.x[:] = x0
+            p2.v[:] = 0.0
+            p2.w[:] = 0.0
+            p2.f[:] = 0.0
+            p2.t[:] = 0.0
+            w2 = copy.deepcopy(w)
+            w2.history[:] = 0.0
+            wall_forces(p2.kernel(), w2.kernel(), law, dt)
+            ku = ku + p2.f
+            kth = kth + p2.t
+        num = np.sum(u * ku) + np.sum(th * kth)
+        den = np.sum(m * u * u) + np.sum(inertia * th * th)
+        lam = max(lam, num / den)
+        u, th = ku / m, kth / inertia
+    return 2.0 / np.sqrt(lam)
