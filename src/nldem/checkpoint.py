@@ -94,7 +94,7 @@ def estimate_checkpoint_bytes(sim, rows: int, columns: int) -> int:
     state += sum(getattr(w, k).nbytes for k in ("point", "velocity", "displacement", "history",
                                                  "contact_force"))
     growth = sim.b.nb * (2 * 8 + 2 * 3 * 8)  # contacts (i, j, ft, normal) ~ one per bond
-    events = sim.b.nb * 8 * 8  # at most one break event (8 numbers) per bond
+    events = sim.b.nb * 8 * 16  # at most one break event (16 numbers) per bond
     return int(state + growth + events + rows * columns * (8 + 24) + 64 * 1024)
 
 
@@ -155,6 +155,10 @@ def restore(sim, scenario, meta: dict, arrays: dict) -> dict:
     ev.tangential_force = (arrays["e_tangential_force"].tolist() if "e_tangential_force" in arrays
                            else [float("nan")] * len(ev.normal_force))  # older checkpoints
     ev.principal = arrays["e_principal_stress"].tolist()
+    k = len(ev.bond)  # older checkpoints: no energy, no normal
+    ev.energy = arrays["e_energy"].tolist() if "e_energy" in arrays else [float("nan")] * k
+    ev.normal = (arrays["e_normal"].tolist() if "e_normal" in arrays
+                 else [[float("nan")] * 3 for _ in range(k)])
     for k, v in meta.get("scenario_state", {}).items():
         setattr(scenario, k, v)
     cols = meta["history_columns"]

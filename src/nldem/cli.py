@@ -1,5 +1,5 @@
 """Command line: ``nldem run``, ``nldem resume``, ``nldem keys``, ``nldem pack``, ``nldem calibrate``,
-``nldem sweep`` (thin: parse → scenario → run → report)."""
+``nldem sweep``, ``nldem analyze`` (thin: parse → scenario → run → report)."""
 from __future__ import annotations
 
 import argparse
@@ -30,6 +30,21 @@ def _keys(args) -> int:
     from .docs_gen import format_keys
 
     sys.stdout.write(format_keys(args.scenario))
+    return 0
+
+
+def _analyze(args) -> int:
+    from .analyze import analyze
+
+    res = analyze(args.dir, out=args.out, space_window=args.space_window,
+                  speed_fraction=args.speed_fraction)
+    if not args.quiet:
+        for k in ("breaks", "tensile_share", "events", "b_value", "b_value_error",
+                  "magnitude_of_completeness", "events_above_mc"):
+            v = res[k]
+            print(f"{k:26s} {v:.6g}" if isinstance(v, float) else f"{k:26s} {v}")
+        print(f"outputs in {args.out or args.dir}: analysis.json, events.csv, cracks_rose.png, "
+              "cracks_count.png, cracks_3d.png, magnitudes.png")
     return 0
 
 
@@ -65,6 +80,18 @@ def parser() -> argparse.ArgumentParser:
     rs.add_argument("--quiet", action="store_true")
     rs.add_argument("--checkpoint-every", type=float, default=0.0, metavar="SECONDS")
     rs.set_defaults(func=_resume)
+    an = sub.add_parser("analyze", help="crack statistics, AE events and b-value of a finished run",
+                        description="Classify the broken bonds (tensile/shear), group them into "
+                                    "AE events, fit the Gutenberg-Richter b-value; writes "
+                                    "events.csv, analysis.json and four PNGs (docs/outputs.md).")
+    an.add_argument("dir", help="a finished run folder (summary.json with complete: true)")
+    an.add_argument("--out", default=None, help="output folder (default: DIR)")
+    an.add_argument("--space-window", type=float, default=3.0, metavar="DIAMETERS",
+                    help="event space window in mean particle diameters (default 3)")
+    an.add_argument("--speed-fraction", type=float, default=0.5, metavar="F",
+                    help="time window = space window / (F x shear-wave speed) (default 0.5)")
+    an.add_argument("--quiet", action="store_true")
+    an.set_defaults(func=_analyze)
     k = sub.add_parser("keys", help="list every config key: type, unit, default, range, meaning",
                        description="List every config key (dotted name, type, unit, default, "
                                    "range or choices, meaning); with SCENARIO, the defaults are "

@@ -98,3 +98,160 @@ def energy_budget(history, path):
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     plt.close(fig)
+
+
+# --- crack statistics and AE events (nldem.analyze) -------------------------------------------
+def _save(fig, path):
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
+def crack_rose(theta_deg, tensile, path, bin_deg=10.0, title="broken bonds against the loading axis"):
+    """Rose diagram of the angles θ [°] ∈ [0, 90] between the broken bonds' normals and the
+    loading axis (drawn vertical), tensile and shear stacked, mirrored into the four quadrants;
+    the dashed line is the count per bin of as many bonds oriented uniformly on the sphere,
+    N (cos θ_lo − cos θ_hi). Saved as a PNG at ``path`` (atomically)."""
+    th = np.asarray(theta_deg, dtype=np.float64)
+    ten = np.asarray(tensile, dtype=bool)
+    edges = np.arange(0.0, 90.0 + 0.5 * bin_deg, bin_deg)
+    nt, _ = np.histogram(th[ten], edges)
+    ns, _ = np.histogram(th[~ten], edges)
+    iso = th.size * (np.cos(np.radians(edges[:-1])) - np.cos(np.radians(edges[1:])))
+    fig = plt.figure(figsize=(5.6, 5.6), dpi=120)
+    ax = fig.add_subplot(projection="polar")
+    ax.set_theta_zero_location("N")
+    ax.set_theta_direction(-1)
+    mid = np.radians(0.5 * (edges[:-1] + edges[1:]))
+    w = np.radians(bin_deg)
+    for q, a in enumerate((mid, np.pi - mid, np.pi + mid, 2 * np.pi - mid)):
+        ax.bar(a, nt, width=w, color="tab:blue", edgecolor="k", lw=0.3,
+               label="tensile" if q == 0 else None)
+        ax.bar(a, ns, width=w, bottom=nt, color="tab:orange", edgecolor="k", lw=0.3,
+               label="shear" if q == 0 else None)
+    ang = np.radians(np.linspace(0, 90, 91))
+    ref = np.interp(np.degrees(ang), np.degrees(mid), iso)
+    for q, a in enumerate((ang, np.pi - ang, np.pi + ang, 2 * np.pi - ang)):
+        ax.plot(a, ref, "k--", lw=0.8, label="uniform orientation" if q == 0 else None)
+    ax.set_title(title + f"\n({th.size} bonds, {bin_deg:g}° bins; 0° = along the axis)", fontsize=9)
+    ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def crack_count(history, break_step, tensile, path, title="cumulative cracks"):
+    """Cumulative tensile, shear and all cracks at each history row (breaks with a step below
+    the row's ``step``) against the row's ``strain`` (else ``time``), with the load (``stress``
+    [MPa] or ``force`` [kN]) on a second axis. Saved as a PNG at ``path`` (atomically)."""
+    steps = np.asarray(history["step"])
+    s = np.asarray(break_step)
+    ten = np.asarray(tensile, dtype=bool)
+    n_t = np.searchsorted(s[ten], steps, side="left")
+    n_s = np.searchsorted(s[~ten], steps, side="left")
+    if "strain" in history:
+        x, xl = np.asarray(history["strain"]), "strain [-]"
+    else:
+        x, xl = np.asarray(history["time"]) * 1e3, "time [ms]"
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
+    ax.plot(x, n_t + n_s, color="k", lw=1.4, label="all")
+    ax.plot(x, n_t, color="tab:blue", lw=1.2, label="tensile")
+    ax.plot(x, n_s, color="tab:orange", lw=1.2, label="shear")
+    ax.set_xlabel(xl)
+    ax.set_ylabel("broken bonds (cumulative)")
+    ax.grid(alpha=0.3)
+    if "stress" in history or "force" in history:
+        key, scale, lab = (("stress", 1e-6, "stress [MPa]") if "stress" in history
+                           else ("force", 1e-3, "force [kN]"))
+        ax2 = ax.twinx()
+        ax2.plot(x, np.asarray(history[key]) * scale, color="tab:red", lw=1.0, alpha=0.7,
+                 label=f"load ({key})")
+        ax2.set_ylabel(lab, color="tab:red")
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="upper left", fontsize=8)
+    else:
+        ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title)
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def crack_3d(position, time, tensile, path, outline=None, title="broken bonds"):
+    """3-D scatter of the broken bonds' midpoints [m] coloured by their break time [ms] (dots
+    tensile, triangles shear), with the specimen ``outline`` drawn as a wire frame:
+    ``{"cylinder": (D, H)}`` (axis z) or ``{"box": (sx, sy, sz)}``, centred at the origin; None:
+    no outline. Saved as a PNG at ``path`` (atomically)."""
+    x = np.asarray(position, dtype=np.float64).reshape(-1, 3)
+    t = np.asarray(time, dtype=np.float64) * 1e3
+    ten = np.asarray(tensile, dtype=bool)
+    fig = plt.figure(figsize=(6.0, 7.0), dpi=120)
+    ax = fig.add_subplot(projection="3d")
+    ext = None
+    if outline and "cylinder" in outline:
+        d, h = outline["cylinder"]
+        a = np.linspace(0, 2 * np.pi, 73)
+        for z in (-0.5 * h, 0.5 * h):
+            ax.plot(0.5 * d * np.cos(a), 0.5 * d * np.sin(a), np.full_like(a, z), color="0.5", lw=0.7)
+        for b in np.linspace(0, 2 * np.pi, 9)[:-1]:
+            ax.plot([0.5 * d * np.cos(b)] * 2, [0.5 * d * np.sin(b)] * 2, [-0.5 * h, 0.5 * h],
+                    color="0.75", lw=0.5)
+        ext = (d, d, h)
+    elif outline and "box" in outline:
+        s = np.asarray(outline["box"]) * 0.5
+        for a in range(3):
+            o = [k for k in range(3) if k != a]
+            for u in (-1, 1):
+                for v in (-1, 1):
+                    p = np.zeros((2, 3))
+                    p[:, a] = [-s[a], s[a]]
+                    p[:, o[0]] = u * s[o[0]]
+                    p[:, o[1]] = v * s[o[1]]
+                    ax.plot(p[:, 0], p[:, 1], p[:, 2], color="0.5", lw=0.7)
+        ext = tuple(2 * s)
+    sc = None
+    vmin, vmax = (float(t.min()), float(t.max())) if t.size else (0.0, 1.0)
+    for sel, mk, lab in ((ten, "o", "tensile"), (~ten, "^", "shear")):
+        if sel.any():
+            sc = ax.scatter(x[sel, 0], x[sel, 1], x[sel, 2], c=t[sel], cmap="viridis", vmin=vmin,
+                            vmax=vmax, s=4, marker=mk, depthshade=False, label=lab)
+    if ext is None and x.size:
+        ext = tuple(np.maximum(np.ptp(x, axis=0), 1e-12))
+    if ext is not None:
+        ax.set_box_aspect(ext)
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_zlabel("z [m]")
+    ax.set_title(f"{title} ({len(t)}; dots tensile, triangles shear)", fontsize=9)
+    if sc is not None:
+        fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.1, label="break time [ms]")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def magnitude_frequency(magnitudes, path, fit=None, dm=0.1, title="AE magnitudes"):
+    """Gutenberg–Richter plot: log N(≥M) (dots) and the count per bin of width ``dm`` (bars)
+    against the magnitude M, with the fit log10 N = a − b M from M_c on (``fit``: the dict of
+    :func:`nldem.analyze.b_value`). Saved as a PNG at ``path`` (atomically)."""
+    m = np.asarray(magnitudes, dtype=np.float64)
+    m = np.sort(m[np.isfinite(m)])
+    fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
+    if m.size:
+        mb = np.round(m / dm) * dm
+        vals, cnt = np.unique(np.round(mb / dm).astype(np.int64), return_counts=True)
+        ax.bar(vals * dm, cnt, width=0.9 * dm, color="0.8", label=f"per {dm:g} bin")
+        cum = cnt[::-1].cumsum()[::-1]
+        ax.plot(vals * dm, cum, "o", color="tab:blue", ms=3, label="N(≥M)")
+        if fit and np.isfinite(fit.get("b_value", np.nan)):
+            b, a, mc = fit["b_value"], fit["a_value"], fit["magnitude_of_completeness"]
+            mm = np.array([mc, vals.max() * dm])
+            ax.plot(mm, 10 ** (a - b * mm), "r-", lw=1.4,
+                    label=f"b = {b:.2f} ± {fit['b_value_error']:.2f} (M ≥ M_c = {mc:.1f})")
+            ax.axvline(mc, color="r", ls=":", lw=0.8)
+        ax.set_yscale("log")
+    ax.set_xlabel("magnitude M = (2/3) log10(E/J) + const")
+    ax.set_ylabel("number of events")
+    ax.set_title(title)
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)

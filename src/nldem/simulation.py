@@ -39,8 +39,10 @@ from .walls.plane import WallSet
 class BreakEvents:
     """Bond break log: step, time [s], bond index, midpoint [m], criterion name, the bond's
     normal force of the step before [N] (> 0 compression, < 0 tension), the magnitude of its
-    tangential force then [N] and the principal
-    stresses (σ1 ≥ σ2 ≥ σ3) [Pa] of the bond tensor that broke it."""
+    tangential force then [N], the principal
+    stresses (σ1 ≥ σ2 ≥ σ3) [Pa] of the bond tensor that broke it, the elastic energy the
+    bond released [J] (``BondState.brk_energy``) and its unit normal n = (x0_j − x0_i)/|…|
+    in the initial configuration (for crack statistics, :mod:`nldem.cracks`)."""
 
     step: list = field(default_factory=list)
     time: list = field(default_factory=list)
@@ -50,21 +52,29 @@ class BreakEvents:
     normal_force: list = field(default_factory=list)
     tangential_force: list = field(default_factory=list)
     principal: list = field(default_factory=list)
+    energy: list = field(default_factory=list)
+    normal: list = field(default_factory=list)
 
     def add(self, step: int, time: float, bonds: np.ndarray, pos: np.ndarray, name: str,
-            normal_force: np.ndarray, principal: np.ndarray, tangential_force=None) -> None:
+            normal_force: np.ndarray, principal: np.ndarray, tangential_force=None,
+            energy=None, normal=None) -> None:
         """Add the events of one step."""
         k = len(bonds)
         self.extend(np.full(k, step), np.full(k, time), bonds, pos, name, normal_force, principal,
-                    tangential_force)
+                    tangential_force, energy, normal)
 
     def extend(self, steps: np.ndarray, times: np.ndarray, bonds: np.ndarray, pos: np.ndarray,
                name: str, normal_force: np.ndarray, principal: np.ndarray,
-               tangential_force=None) -> None:
-        """Add events of several steps at once (one row per bond; ordered as given)."""
+               tangential_force=None, energy=None, normal=None) -> None:
+        """Add events of several steps at once (one row per bond; ordered as given); a
+        missing tangential force, energy or normal is recorded as NaN."""
         k = len(bonds)
         tf = np.full(k, np.nan) if tangential_force is None else tangential_force
         self.tangential_force.extend(np.asarray(tf, dtype=np.float64).tolist())
+        en = np.full(k, np.nan) if energy is None else energy
+        self.energy.extend(np.asarray(en, dtype=np.float64).tolist())
+        nv = np.full((k, 3), np.nan) if normal is None else normal
+        self.normal.extend(np.asarray(nv, dtype=np.float64).reshape(k, 3).tolist())
         self.step.extend(np.asarray(steps).tolist())
         self.time.extend(np.asarray(times).tolist())
         self.bond.extend(np.asarray(bonds).tolist())
@@ -84,7 +94,9 @@ class BreakEvents:
                 "criterion": np.asarray(self.criterion, dtype="U32"),
                 "normal_force": np.asarray(self.normal_force, dtype=np.float64),
                 "tangential_force": np.asarray(self.tangential_force, dtype=np.float64),
-                "principal_stress": np.asarray(self.principal, dtype=np.float64).reshape(-1, 3)}
+                "principal_stress": np.asarray(self.principal, dtype=np.float64).reshape(-1, 3),
+                "energy": np.asarray(self.energy, dtype=np.float64),
+                "normal": np.asarray(self.normal, dtype=np.float64).reshape(-1, 3)}
 
 
 class Simulation:
@@ -197,7 +209,8 @@ class Simulation:
             ft = np.linalg.norm(b.force[newly] - fn[:, None] * b.normal[newly], axis=1)
             ps = bond_principal_stresses(b.i[newly], b.j[newly], self.p.sigma)
             b.brk_energy[newly] = b.energy[newly]
-            self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps, ft)
+            self.events.add(self.step_count, self.time, newly, mid, self.surface.name, fn, ps, ft,
+                            b.brk_energy[newly], self._initial_normals(newly))
 
     # ------------------------------------------------------------------ running
     def run(self, nsteps: int, observer=None, every: int = 1) -> None:
@@ -273,8 +286,15 @@ class Simulation:
         new = new[np.argsort(b.brk_step[new], kind="stable")]
         st = b.brk_step[new]
         self.events.extend(st, times[st - s0], new, b.brk_mid[new], name, b.brk_fn[new],
-                           b.brk_ps[new], b.brk_ft[new])
+                           b.brk_ps[new], b.brk_ft[new], b.brk_energy[new],
+                           self._initial_normals(new))
         b.nbroken[0] = 0
+
+    def _initial_normals(self, bonds: np.ndarray) -> np.ndarray:
+        """Unit vectors (x0_j − x0_i)/|x0_j − x0_i| of ``bonds`` in the initial configuration."""
+        x0 = self.p.x0
+        d = x0[self.b.j[bonds]] - x0[self.b.i[bonds]]
+        return d / np.linalg.norm(d, axis=1)[:, None]
 
     # ------------------------------------------------------------------ measures
     @property

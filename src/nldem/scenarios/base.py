@@ -6,7 +6,7 @@ A scenario is a small object with hooks; :func:`nldem.scenarios.runner.run` driv
 * ``start(sim)``: anything to set after the Simulation exists;
 * ``record(sim)``: one history row (dict) — called every ``output.history_every`` steps; the
   runner adds the energy budget (:meth:`history_row`; ``history_columns`` = ``columns`` +
-  ``ENERGY_COLUMNS``);
+  ``ENERGY_COLUMNS`` + the crack counts ``CRACK_COLUMNS`` of :mod:`nldem.cracks`);
 * ``should_stop(sim, history)``: the stop rule;
 * ``summarize(sim, history)``: the scenario's figures for ``summary.json``;
 * ``plot(sim, history, path)``: the PNG of the curve at ``path`` (and any other figure of the
@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..cracks import CRACK_COLUMNS, CrackCounter
 
 #: energy columns every scenario's history gets after its own (nldem.energy)
 ENERGY_COLUMNS = ("energy_external", "energy_kinetic", "energy_bonds", "energy_contacts",
@@ -32,18 +33,26 @@ class Scenario:
 
     @property
     def history_columns(self) -> tuple[str, ...]:
-        """The columns of ``history.csv``: the scenario's own, then the energy budget."""
-        return tuple(self.columns) + ENERGY_COLUMNS
+        """The columns of ``history.csv``: the scenario's own, the energy budget, the crack
+        counts."""
+        return tuple(self.columns) + ENERGY_COLUMNS + CRACK_COLUMNS
 
     def __init__(self, cfg):
         self.cfg = cfg
         self.energy_wmax = 0.0  # largest |external work| so far [J]
 
     def history_row(self, sim) -> dict:
-        """The scenario's :meth:`record` with the energy budget (ENERGY_COLUMNS) beside it."""
+        """The scenario's :meth:`record` with the energy budget (ENERGY_COLUMNS) and the crack
+        counts (CRACK_COLUMNS) beside it."""
         row = self.record(sim)
         row.update(self.energy(sim))
+        row.update(self.cracks(sim))
         return row
+
+    def cracks(self, sim) -> dict:
+        """Broken bonds so far classified tensile or shear (:func:`nldem.cracks.is_tensile`)."""
+        counter = self.__dict__.setdefault("_crack_counter", CrackCounter())
+        return counter(sim.events)
 
     def energy(self, sim) -> dict:
         """The energy terms of :func:`nldem.energy.budget` [J] and ``energy_balance_error``:

@@ -170,7 +170,8 @@ def _common_summary(scen, sim, spec, dt_crit, wall, setup_s, threads, complete=T
         "area_scale": spec.area_scale, "paper_volume_fraction": spec.paper_volume_fraction,
         "memory_per_bond_bytes": b.nbytes_per_bond(),
         "ejected_particles": int(ejected),
-        **scen.energy(sim),
+        "mean_radius": float(np.mean(p.r)),
+        **scen.energy(sim), **scen.cracks(sim),
     }
 
 
