@@ -35,7 +35,8 @@ def test_the_running_counter_follows_the_log_and_recounts_a_shorter_one():
     c = CrackCounter()
     assert c(ev) == {"cracks_tensile": 0, "cracks_shear": 0}
     z3 = np.zeros((2, 3))
-    ev.add(3, 1e-6, np.array([4, 7]), z3, "rankine", np.array([-2.0, 1.0]), z3, np.array([1.0, 0.0]))
+    ev.add(3, 1e-6, np.array([4, 7]), z3, "rankine", np.array([-2.0, 1.0]), z3,
+           np.array([1.0, 0.0]))
     assert c(ev) == {"cracks_tensile": 1, "cracks_shear": 1}
     ev.add(5, 2e-6, np.array([9]), z3[:1], "rankine", np.array([-2.0]), z3[:1], np.array([3.0]))
     assert c(ev) == {"cracks_tensile": 1, "cracks_shear": 2}
@@ -154,6 +155,9 @@ def test_analyze_a_finished_ucs_writes_events_and_a_b_value(small_ucs, tmp_path,
     assert res["b_value"] is not None and 0 < res["b_value"] < 10
     assert res["events_above_mc"] >= 10 and res["time_window_s"] > 0
     assert res["space_window_m"] == pytest.approx(2 * summ["mean_radius"])
+    with np.load(d / "break_events.npz") as z:  # the records the analysis needs
+        assert np.allclose(np.linalg.norm(z["normal"], axis=1), 1.0)
+        assert np.isfinite(z["energy"]).all()
     lines = (d / "events.csv").read_text().splitlines()
     assert lines[0].split(",") == list(EVENT_COLUMNS)
     rows = np.array([[float(v) for v in line.split(",")] for line in lines[1:]])

@@ -107,7 +107,8 @@ def _save(fig, path):
     plt.close(fig)
 
 
-def crack_rose(theta_deg, tensile, path, bin_deg=10.0, title="broken bonds against the loading axis"):
+def crack_rose(theta_deg, tensile, path, bin_deg=10.0,
+               title="broken bonds against the loading axis"):
     """Rose diagram of the angles θ [°] ∈ [0, 90] between the broken bonds' normals and the
     loading axis (drawn vertical), tensile and shear stacked, mirrored into the four quadrants;
     the dashed line is the count per bin of as many bonds oriented uniformly on the sphere,
@@ -133,7 +134,8 @@ def crack_rose(theta_deg, tensile, path, bin_deg=10.0, title="broken bonds again
     ref = np.interp(np.degrees(ang), np.degrees(mid), iso)
     for q, a in enumerate((ang, np.pi - ang, np.pi + ang, 2 * np.pi - ang)):
         ax.plot(a, ref, "k--", lw=0.8, label="uniform orientation" if q == 0 else None)
-    ax.set_title(title + f"\n({th.size} bonds, {bin_deg:g}° bins; 0° = along the axis)", fontsize=9)
+    ax.set_title(title + f"\n({th.size} bonds, {bin_deg:g}° bins; 0° = along the axis)",
+                 fontsize=9)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8)
     fig.tight_layout()
     _save(fig, path)
@@ -191,7 +193,8 @@ def crack_3d(position, time, tensile, path, outline=None, title="broken bonds"):
         d, h = outline["cylinder"]
         a = np.linspace(0, 2 * np.pi, 73)
         for z in (-0.5 * h, 0.5 * h):
-            ax.plot(0.5 * d * np.cos(a), 0.5 * d * np.sin(a), np.full_like(a, z), color="0.5", lw=0.7)
+            ax.plot(0.5 * d * np.cos(a), 0.5 * d * np.sin(a), np.full_like(a, z), color="0.5",
+                    lw=0.7)
         for b in np.linspace(0, 2 * np.pi, 9)[:-1]:
             ax.plot([0.5 * d * np.cos(b)] * 2, [0.5 * d * np.sin(b)] * 2, [-0.5 * h, 0.5 * h],
                     color="0.75", lw=0.5)
