@@ -1,10 +1,10 @@
 """Instability detection (issue: a blown-up run must say so, with an actionable message).
 
 Checks, every history row: non-finite positions or velocities; kinetic energy above the work
-done by the walls (impossible in a damped system: energy is being created); particles far
+done on the specimen, walls and body forces (:func:`external_work`) (impossible in a damped system: energy is being created); particles far
 outside the initial bounding box; bonds compressed beyond half their initial length; unbonded
 contacts overlapping by more than half the smaller radius; and kinetic energy that grows while
-no external work enters (the walls at rest: a hold), even slowly — see :meth:`Monitor._quiet`.
+no external work enters (the walls and boundary forces at rest: a hold), even slowly — see :meth:`Monitor._quiet`.
 
 A particle far outside the box with no intact bond is an ejected fragment (spalling from a broken
 specimen is physical, and a loose sphere squeezed out between plates can fly far): it is not an
@@ -30,6 +30,13 @@ QUIET_TOTAL_GROWTH = 2.0
 #: 2–3% per window, e = 0.75 decays 5%, the undamped local law decays 1%)
 QUIET_TREND_WINDOWS = 8
 QUIET_TREND_GROWTH = 1.015
+
+
+def external_work(sim) -> float:
+    """Work done on the specimen so far [J]: the walls' (``sim.work``) and the body forces'
+    (``sim.p.w_body``: gravity, f_ext such as a confining pressure, the force holding clamped
+    particles)."""
+    return float(sim.work + np.sum(sim.p.w_body))
 
 
 class Monitor:
@@ -58,7 +65,7 @@ class Monitor:
                 f"(or solver.time_step)")
 
     def _quiet_reset(self, sim) -> None:
-        self._q_work = sim.work
+        self._q_work = external_work(sim)
         self._q_start = sim.time
         self._q_env = []      # envelope (largest KE) of each finished window [J]
         self._q_cur = 0.0     # largest KE of the window being filled [J]
@@ -73,7 +80,8 @@ class Monitor:
         QUIET_TOTAL_GROWTH × the phase's smallest envelope, or a trend of ln(envelope) over
         QUIET_TREND_WINDOWS windows above ln(QUIET_TREND_GROWTH) per window (slow growth), mean
         energy is being created."""
-        if abs(sim.work - self._q_work) > 1e-9 * max(abs(sim.work), 1e-300):
+        work = external_work(sim)
+        if abs(work - self._q_work) > 1e-9 * max(abs(work), 1e-300):
             self._quiet_reset(sim)
             return
         self._q_cur = max(self._q_cur, ke)
@@ -84,7 +92,7 @@ class Monitor:
         self._q_wend = sim.time + QUIET_WINDOW_TRANSITS * self.transit
         env = self._q_env
         k = QUIET_GROWING_WINDOWS
-        if len(env) <= k or env[-1] <= 1e-9 * abs(sim.work) + 1e-15:  # noise of a body at rest
+        if len(env) <= k or env[-1] <= 1e-9 * abs(work) + 1e-15:  # noise of a body at rest
             return
         growing = all(env[-i] > QUIET_STEP_GROWTH * env[-i - 1] for i in range(1, k + 1))
         fast = growing and env[-1] > QUIET_TOTAL_GROWTH * min(env)
@@ -132,11 +140,14 @@ class Monitor:
         ke = sim.kinetic_energy()
         if self.e_floor is None:
             # a scale below which energies are noise: ½ m (plate speed)² summed, or 1e-12 J
-            self.e_floor = max(1e-12, 0.5 * float(p.m.sum()) * float(np.max(np.abs(sim.walls.velocity), initial=0.0)) ** 2)
+            vmax = max(float(np.max(np.abs(sim.walls.velocity), initial=0.0)),
+                       float(np.max(np.abs(p.v_fixed[p.fixed != 0]), initial=0.0)))
+            self.e_floor = max(1e-12, 0.5 * float(p.m.sum()) * vmax ** 2)
         self._quiet(sim, ke)
-        if ke > self.energy_factor * max(sim.work, 0.0) + 10.0 * self.e_floor:
+        work = external_work(sim)
+        if ke > self.energy_factor * max(work, 0.0) + 10.0 * self.e_floor:
             k = int(np.argmax(np.einsum("ij,ij->i", p.v, p.v) * p.m))
-            msg = (f"kinetic energy {ke:.3g} J exceeds the work done {sim.work:.3g} J at step "
+            msg = (f"kinetic energy {ke:.3g} J exceeds the work done {work:.3g} J at step "
                    f"{sim.step_count} (fastest particle {k}): energy is being created, the run "
                    f"is unstable")
             if self.nonlocal_on and self.gamma < 1.0:
