@@ -230,7 +230,7 @@ F = Field  # short alias for the table below
 # fmt: off
 # key                          type           default                  constraint / unit / doc
 SCHEMA: dict[str, Field] = {
-    "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear"), doc="which laboratory test to run"),
+    "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear", "hydrostatic", "triaxial", "tension"), doc="which laboratory test to run"),
 
     "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen"), doc="specimen geometry"),
     "specimen.diameter":         F(float, 0.1, "m", min=0, min_exclusive=True, doc="cylinder diameter"),
@@ -273,7 +273,15 @@ SCHEMA: dict[str, Field] = {
 
     "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative velocity of the plates (shear: of the piston)"),
     "loading.strain":            F(float, 2e-4, "-", min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
-    "loading.hold":              F(float, 10.0, "-", min=0, doc="hold duration in wave transits (elastic scenario)"),
+    "loading.hold":              F(float, 10.0, "-", min=0, doc="hold duration in P-wave transits of the length (elastic; hydrostatic, triaxial: after the pressure ramp)"),
+    "loading.confinement":       F(float, 0.0, "Pa", min=0, doc="confining pressure on the lateral surface, compression positive (hydrostatic: also on the ends; triaxial: held during the axial compression)"),
+    "loading.confinement_ramp":  F(float, 2e-3, "s", min=0, min_exclusive=True, doc="duration of the smooth ramp of the confining pressure from 0 (at least 100 time steps and one P-wave transit of the diameter)"),
+    "loading.surface_every":     F(int,   10, "-", min=1, doc="history rows between detections of the spheres that carry the pressure (their forces follow p(t) and their normals every row)"),
+    "loading.servo_transits":    F(float, 4.0, "-", min=0, min_exclusive=True, doc="time constant of the servo-controlled plates in P-wave transits of the length (sets the gain G = c/(2 E n))"),
+    "loading.servo_max_velocity": F(float, 0.5, "m/s", min=0, min_exclusive=True, doc="largest velocity of a servo-controlled plate"),
+    "loading.clamp_depth":       F(float, 0.01, "m", min=0, min_exclusive=True, doc="tension: spheres whose surface is within this distance of the specimen's end are clamped to it"),
+    "loading.cycles":            F(FloatList(), [], "-", min=0, min_exclusive=True, doc="axial strains (increasing) at which the load is taken down to loading.unload_to of its value and back up (ucs, triaxial); [] = none"),
+    "loading.unload_to":         F(float, 0.3, "-", min=0, max=1, max_exclusive=True, doc="fraction of the load at which an unloading cycle turns back (ucs, triaxial)"),
 
     "experiment.low":            F(float, 0.0, "Pa or N", min=0, doc="lower line of the experimental band drawn in the plot; 0 = none"),
     "experiment.high":           F(float, 0.0, "Pa or N", min=0, doc="upper line of the experimental band drawn in the plot; 0 = none"),

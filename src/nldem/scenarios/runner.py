@@ -54,10 +54,14 @@ HISTORY_EVERY_S = 5.0
 def scenario_class(name: str):
     from .bts import BTS
     from .elastic import Elastic
+    from .hydrostatic import Hydrostatic
     from .shear import Shear
+    from .tension import Tension
+    from .triaxial import Triaxial
     from .ucs import UCS
 
-    return {"elastic": Elastic, "ucs": UCS, "bts": BTS, "shear": Shear}[name]
+    return {"elastic": Elastic, "ucs": UCS, "bts": BTS, "shear": Shear,
+            "hydrostatic": Hydrostatic, "triaxial": Triaxial, "tension": Tension}[name]
 
 
 def set_threads(n: int) -> int:

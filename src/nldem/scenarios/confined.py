@@ -1,0 +1,108 @@
+"""Shared stage of the confined tests (``hydrostatic``, ``triaxial``): a Ø D × H cylinder between
+two plates normal to z, a confining pressure p = ``loading.confinement`` [Pa] on its lateral
+surface (:class:`nldem.scenarios.pressure.LateralPressure`, ramped over
+``loading.confinement_ramp`` seconds) and the plates servo-controlled
+(:class:`nldem.scenarios.servo.PlateServo`) to an axial stress equal to the ramped p: an
+isotropic compression. The stage lasts the ramp plus ``loading.hold`` P-wave transits of the
+length L₀/√(E/ρ) (to let the servo and the waves settle).
+
+The stage is a function of time only (the state a checkpoint saves: time, wall velocities,
+f_ext), so a resumed run finds it again; the exposed spheres are detected again at resume.
+
+Measures (compression positive): the plates' axial stress σ_a = mean plate force / π R̄²
+(R̄ the current mean surface radius of the pressure boundary); the applied pressure Σ radial
+force / (2π R̄ H); the lateral stress −σ_rr, the volume average over all particles of their
+tensors' radial component (by the virial theorem it is what the boundary forces put in, with
+the skin particles taking interior tensors); the mean stress tr(σ̄)/3 of the volume-averaged
+tensor σ̄ = Σ V_i σ_i / Σ V_i; the strains ε_zz, ε_rr of the middle half of the height (as in
+``elastic``) and ε_v = −(ε_zz + 2 ε_rr).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .base import plates_z
+from .elastic import axial_and_radial_strain
+from .pressure import (LateralPressure, check_ramp, law_stress_tensor, mean_stress_tensor,
+                       radial_stress)
+from .servo import PlateServo, servo_gain
+
+
+class ConfinedStage:
+    """Mixin of the isotropic-compression stage; the scenario sets ``self.cfg``."""
+
+    def _confined_init(self, cfg) -> None:
+        ld = cfg["loading"]
+        self.p_target = ld["confinement"]
+        self.ramp = ld["confinement_ramp"]
+
+    def _confined_walls(self, specimen):
+        p = specimen.particles
+        walls, self.length = plates_z(p.x, p.r, self.cfg["contact"]["wall_friction"], 0.0)
+        for w in walls:
+            w.velocity[:] = 0.0
+        m = self.cfg["material"]
+        self.c_p = math.sqrt(m["young_modulus"] / m["density"])
+        self.transit = self.length / self.c_p
+        self.t_confined = self.ramp + self.cfg["loading"]["hold"] * self.transit
+        return walls
+
+    def _confined_start(self, sim) -> None:
+        cfg = self.cfg
+        m, s, ld = cfg["material"], cfg["specimen"], cfg["loading"]
+        check_ramp(self.ramp, sim.dt, s["diameter"], m["young_modulus"], m["density"])
+        self.boundary = LateralPressure(self.p_target, s["diameter"], self.ramp,
+                                        surface_every=ld["surface_every"])
+        gain = servo_gain(self.length, m["young_modulus"], m["density"], ld["servo_transits"])
+        self.servo = PlateServo(0, 1, gain, ld["servo_max_velocity"])
+        # feed-forward: under isotropic loading ε_zz = p (1 − 2ν)/E, so the plates follow the
+        # ramp at v = (L/2)(1 − 2ν)/E · dp/dt each; the feedback corrects the rest
+        self.ff_compliance = 0.5 * self.length * (1 - 2 * m["poisson_ratio"]) / m["young_modulus"]
+        self._rows_confined = 0
+
+    def area(self) -> float:
+        """The current cross-section π R̄² [m²]."""
+        return math.pi * self.boundary.radius ** 2
+
+    def confined_step(self, sim, servo: bool = True) -> float:
+        """Refresh the pressure forces and (``servo``) the plates' servo velocity; return p(t)."""
+        pt = self.boundary.apply(sim)
+        if servo:
+            area = self.area()
+            self.servo.update(sim, pt, area)
+            b = self.boundary
+            tau = (sim.time - b.t_start) / b.ramp if b.ramp > 0 else 1.0
+            if 0.0 < tau < 1.0:  # d/dt of p·τ²(3 − 2τ)
+                dp = b.p * 6.0 * tau * (1.0 - tau) / b.ramp
+                v = sim.walls.velocity
+                v[0, 2] += self.ff_compliance * dp
+                v[1, 2] -= self.ff_compliance * dp
+        return pt
+
+    def _mid(self, sim):
+        """The particles of the middle half of the height (by their initial z)."""
+        if getattr(self, "_mid_mask", None) is None:
+            z0 = sim.p.x0[:, 2]
+            zc, half = 0.5 * (z0.min() + z0.max()), 0.5 * (z0.max() - z0.min())
+            self._mid_mask = np.abs(z0 - zc) < 0.5 * half
+        return self._mid_mask
+
+    def confined_measures(self, sim) -> dict:
+        """The stage's history entries (module docstring)."""
+        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
+        sig = mean_stress_tensor(sim, self.boundary)
+        law = law_stress_tensor(sim)
+        disp = sim.walls.displacement
+        return {"axial_stress": self.servo.stress(sim, self.area()),
+                "pressure": self.boundary.pressure(sim.time),
+                "pressure_applied": self.boundary.applied(sim),
+                "lateral_stress": -radial_stress(sim, self.boundary),
+                "lateral_stress_mid": -radial_stress(sim, self.boundary, self._mid(sim)),
+                "mean_stress": -float(np.trace(sig)) / 3.0,
+                "mean_stress_law": -float(np.trace(law)) / 3.0,
+                "plate_strain": (disp[0, 2] - disp[1, 2]) / self.length,
+                "axial_strain_mid": -ezz, "radial_strain_mid": err,
+                "volumetric_strain": -(ezz + 2.0 * err),
+                "surface_spheres": len(self.boundary.owners)}

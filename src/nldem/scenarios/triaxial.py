@@ -1,0 +1,130 @@
+"""Conventional triaxial compression (σ1 > σ2 = σ3 = p): the confined stage of
+:mod:`nldem.scenarios.confined` to p = ``loading.confinement`` (lateral pressure boundary,
+servo-held plates), then the plates close at ``loading.velocity`` (0.05 m/s, the UCS's rate)
+with the lateral pressure held, until the stop rule of :mod:`nldem.scenarios.loadtest` on the
+deviatoric stress.
+
+Measured (compression positive): σ1 = the plates' axial stress (mean plate force / π R̄²), the
+deviatoric stress q = σ1 − p, the axial strain ε_a = plate approach / L₀ (from the start of the
+test: the isotropic stage's p(1 − 2ν)/E is in it), ε_rr of the middle half of the height, the
+volumetric strain ε_v = −(ε_zz + 2ε_rr) of the same particles, the lateral stress −σ_rr of the
+particle tensors (volume average) and the applied pressure. The peak is the largest q after
+the isotropic stage; ``peak_axial_stress`` = σ1 there (a point of the strength envelope σ1(σ3)).
+Optional unload–reload loops: :mod:`nldem.scenarios.cycles`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+from .confined import ConfinedStage
+from .cycles import Cycles, check_cycles
+from .loadtest import LoadTest, linear_fit
+
+
+class Triaxial(ConfinedStage, LoadTest):
+    name = "triaxial"
+    load_column = "deviatoric_stress"
+    columns = ("step", "time", "stage", "strain", "deviatoric_stress", "axial_stress",
+               "pressure", "pressure_applied", "lateral_stress", "lateral_stress_mid", "mean_stress",
+               "mean_stress_law",               "axial_strain_mid", "radial_strain_mid", "volumetric_strain", "surface_spheres",
+               "broken_bonds", "kinetic_energy")
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self._confined_init(cfg)
+        self.levels = check_cycles(cfg)
+        self.cycles = None
+
+    def walls(self, specimen, packing):
+        walls = self._confined_walls(specimen)
+        d = self.cfg["specimen"]["diameter"]
+        self.area0 = math.pi * d * d / 4.0
+        return walls
+
+    def start(self, sim) -> None:
+        LoadTest.start(self, sim)
+        self._confined_start(sim)
+        self.min_peak_time += self.t_confined
+        self.cycles = Cycles(self.levels, self.cfg["loading"]["unload_to"],
+                             self.cfg["loading"]["velocity"], self.servo.drive)
+
+    def max_time(self) -> float:
+        v = self.cfg["loading"]["velocity"]
+        t = self.t_confined + self.cfg["stop"]["max_strain"] * self.length / v
+        return min(t, self.cfg["stop"]["max_time"])
+
+    def record(self, sim) -> dict:
+        axial = sim.time >= self.t_confined
+        if axial and not getattr(self, "_driving", False):
+            self.servo.drive(sim, self.cfg["loading"]["velocity"])
+            self._driving = True
+        self.confined_step(sim, servo=not axial)
+        m = self.confined_measures(sim)
+        eps = m.pop("plate_strain")
+        q = m["axial_stress"] - m["pressure_applied"]
+        row = {"step": sim.step_count, "time": sim.time, "stage": int(axial), "strain": eps,
+               "deviatoric_stress": q, **m, "broken_bonds": sim.broken_bonds,
+               "kinetic_energy": sim.kinetic_energy()}
+        self._last, self._last_strain = q, eps
+        if axial:
+            if q > self.peak:
+                self.peak, self.peak_time, self.peak_step, self.peak_strain = q, sim.time, sim.step_count, eps
+            self.cycles.update(sim, eps, q)
+        return row
+
+    def should_stop(self, sim, history) -> bool:
+        if sim.time < self.t_confined or (self.cycles is not None and self.cycles.active):
+            return False
+        return LoadTest.should_stop(self, sim, history)
+
+    def summarize(self, sim, history) -> dict:
+        st = history["stage"] == 1
+        q = history["deviatoric_stress"]
+        k = int(np.flatnonzero(st)[np.argmax(q[st])]) if st.any() else len(q) - 1
+        p = self.p_target
+        pre = st.copy()
+        pre[k + 1:] = False
+        lat = history["lateral_stress"][pre]
+        err = float(np.max(np.abs(lat - p)) / p) if p > 0 and len(lat) else float("nan")
+        young = linear_fit(history["strain"][pre], q[pre], 0.1, 0.5, self.peak)
+        out = {"confinement": p, "peak_deviatoric_stress": self.peak,
+               "peak_axial_stress": float(history["axial_stress"][k]),
+               "peak_lateral_stress": float(history["lateral_stress"][k]),
+               "peak_volumetric_strain": float(history["volumetric_strain"][k]),
+               "lateral_stress_max_error": err, "young_modulus": young,
+               "cycles": self.cycles.loops if self.cycles else []}
+        out.update(self.summarize_peak(history))
+        return out
+
+    def plot(self, sim, history, path) -> None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from ..io.atomic import atomic_path
+
+        st = history["stage"] == 1
+        fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
+        e = history["strain"][st]
+        ax.plot(e, history["deviatoric_stress"][st] / 1e6, label="q = σ1 − p", lw=1.5)
+        ax.plot(e, history["lateral_stress"][st] / 1e6, label="lateral −σ_rr", lw=1.0)
+        ax.set_xlabel("axial strain [-]")
+        ax.set_ylabel("stress [MPa]")
+        ax2 = ax.twinx()
+        ax2.plot(e, history["volumetric_strain"][st], color="tab:gray", ls="--", lw=1.0,
+                 label="ε_v")
+        ax2.set_ylabel("volumetric strain [-] (compression +)")
+        ax.set_title(f"triaxial, p = {self.p_target / 1e6:g} MPa")
+        ax.grid(alpha=0.3)
+        h1, l1 = ax.get_legend_handles_labels()
+        h2, l2 = ax2.get_legend_handles_labels()
+        ax.legend(h1 + h2, l1 + l2, loc="best")
+        fig.tight_layout()
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png")
+        plt.close(fig)
+        self.damage_plot(sim, path.with_name("triaxial_damage.png"), normal_axis=1)
