@@ -1,5 +1,5 @@
 """Command line: ``nldem run``, ``nldem resume``, ``nldem keys``, ``nldem pack``, ``nldem calibrate``,
-``nldem sweep`` (thin: parse → scenario → run → report)."""
+``nldem sweep``, ``nldem envelope`` (thin: parse → scenario → run → report)."""
 from __future__ import annotations
 
 import argparse
@@ -82,6 +82,9 @@ def parser() -> argparse.ArgumentParser:
     from .calibrate.cli import register as register_calibrate
 
     register_calibrate(sub)  # calibrate, sweep
+    from .calibrate.envelope import register as register_envelope
+
+    register_envelope(sub)  # envelope
     return ap
 
 
