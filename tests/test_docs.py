@@ -87,14 +87,17 @@ def test_nldem_keys_from_the_command_line_and_a_bad_name():
 
 
 # ---- outputs ---------------------------------------------------------------------------------
-SCENARIOS = ("elastic", "ucs", "bts", "shear")
+SCENARIOS = ("elastic", "ucs", "bts", "shear", "hydrostatic", "triaxial", "tension")
 FAST = ["output.vtk_frames=2", "output.progress=false", "output.plot=false"]
 # tiny runs to failure (as tests/test_scenarios.py; shear needs 3,000 spheres for its core and
 # ring), about 3 s in all; the ucs run has too little damping on purpose, for the 'warnings' key
 TINY = {"elastic": ["specimen.count=300"],
         "ucs": ["specimen.count=300", "loading.velocity=0.5", "contact.restitution=0.8"],
         "bts": ["specimen.count=300", "loading.velocity=0.5"],
-        "shear": ["specimen.count=3000", "loading.velocity=0.4"]}
+        "shear": ["specimen.count=3000", "loading.velocity=0.4"],
+        "hydrostatic": ["specimen.count=300", "loading.hold=5"],
+        "triaxial": ["specimen.count=300", "loading.hold=5", "loading.velocity=0.5"],
+        "tension": ["specimen.count=300", "loading.velocity=0.5"]}
 
 
 def section(text: str, title: str, level: int = 2) -> str:
