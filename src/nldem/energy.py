@@ -20,7 +20,12 @@ closes to rounding. Terms [J]:
 * ``energy_viscous``, ``energy_local_damping``, ``energy_friction``: dissipated by the dashpots
   (and the integrator's implicit part), by Cundall local damping, by Coulomb sliding (the
   tangential spring's work beyond the change of the energy it holds, ½|F_t|²/k_t);
-* ``energy_broken``: released by broken bonds, the elastic work each held when it broke;
+* ``energy_broken``: released by broken bonds, the elastic work each held when it broke, and
+  dissipated by the damage of the softening bonds still intact (``B.d_soft``, Σ ψ⁰ ΔD: the
+  energy a secant-damage spring loses as D grows; :mod:`nldem.failure.softening`). A softening
+  bond that reached D = 1 released all the work done on it (G_b A for one pulled apart), which
+  its break record then holds; ``energy_bonds`` counts the intact bonds' work less their
+  ``d_soft``;
 * ``energy_residual`` = W_ext + E_kin(0) − (E_kin + W_bonds + W_contacts + D_viscous + D_local +
   D_friction + D_broken), E_kin(0) the kinetic energy at the start (zero in the laboratory
   tests); ``energy_balance_error`` = |residual| / max |W_ext| over the run (the runner's).
@@ -42,18 +47,19 @@ def budget(sim) -> dict:
     ``energy_residual`` [J] (module docstring)."""
     p, b = sim.p, sim.b
     broken = b.intact == 0
+    d_soft = float(np.sum(b.d_soft[~broken]))
     d_broken = float(np.sum(b.brk_energy[broken]))
     friction = float(np.sum(p.d_friction))
     contacts = (float(np.sum(b.energy[broken])) - d_broken + float(np.sum(p.w_contact))
                 - friction)
     out = {"energy_external": float(sim.work + np.sum(p.w_body)),
            "energy_kinetic": float(np.sum(p.ke)),
-           "energy_bonds": float(np.sum(b.energy[~broken])),
+           "energy_bonds": float(np.sum(b.energy[~broken])) - d_soft,
            "energy_contacts": contacts,
            "energy_viscous": float(np.sum(p.d_viscous)),
            "energy_local_damping": float(np.sum(p.d_local)),
            "energy_friction": friction,
-           "energy_broken": d_broken}
+           "energy_broken": d_broken + d_soft}
     out["energy_residual"] = (out["energy_external"] + sim.energy_initial
                               - sum(out[k] for k in TERMS[1:]))
     return out

@@ -22,7 +22,11 @@ YOUNG = 7         # Young's modulus E [Pa] (contact stiffness of unbonded pairs)
 SHEAR_MOD = 8     # shear modulus G [Pa]
 HERTZ = 9         # 1.0: Hertz–Mindlin law for unbonded contacts, 0.0: linear
 BROKEN_POISSON = 10  # 1.0: broken bonds in compression keep the Poisson term (DESIGN §1.10: off)
-NLAW = 11
+SOFTENING = 11    # softening law after onset: 0 none (brittle), 1 linear, 2 exponential
+NLAW = 12
+
+#: codes of the softening laws in the SOFTENING slot (nldem.failure.softening)
+SOFTENING_LAWS = {"none": 0.0, "linear": 1.0, "exponential": 2.0}
 
 
 def damping_ratio(restitution: float) -> float:
@@ -66,6 +70,7 @@ class LawOptions:
     hertz: bool = False
     symmetrisation: str = "average"  # or "max_magnitude"
     broken_poisson: bool = False
+    softening: str = "none"  # "linear", "exponential" (nldem.failure.softening)
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -81,4 +86,7 @@ class LawOptions:
         t[SHEAR_MOD] = material.shear_modulus
         t[HERTZ] = float(self.hertz)
         t[BROKEN_POISSON] = float(self.broken_poisson)
+        if self.softening not in SOFTENING_LAWS:
+            raise ValueError(f"softening = {self.softening!r}: one of {sorted(SOFTENING_LAWS)}")
+        t[SOFTENING] = SOFTENING_LAWS[self.softening]
         return t

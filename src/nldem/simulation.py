@@ -182,10 +182,34 @@ class Simulation:
             w.reaction[:] = reac
         finish_stress(P, self.max_magnitude)                           # 8
 
+    def set_softening(self, law: str, fracture_energy: float = 0.0, share: float | None = None,
+                      tensile_strength: float | None = None) -> float:
+        """Softening bonds after onset (:func:`nldem.failure.softening.configure`): ``law``
+        "none" | "linear" | "exponential", G_F = ``fracture_energy`` [J/m²], crack-area share
+        ``share`` (default :data:`~nldem.failure.softening.CRACK_AREA_SHARE`), the tensile
+        strength [Pa] of the snap-back check (default: the surface's). Returns the smallest
+        admissible G_F [J/m²]."""
+        from .failure import softening
+
+        share = softening.CRACK_AREA_SHARE if share is None else float(share)
+        return softening.configure(self, law, fracture_energy, share, tensile_strength)
+
     def _check_failure(self) -> None:
         from .failure import bond_principal_stresses, check_bonds
 
         b = self.b
+        if np.any(b.gf > 0.0):  # softening: onset and damage breaks, the compiled loop's kernel
+            from .failure._kernels import break_bonds, particle_yield
+
+            surf = self.surface
+            P, B = self.p.kernel(), b.kernel()
+            if surf.convex:
+                particle_yield(P, surf.params, surf.fn, surf.bound)
+            b.nbroken[0] += break_bonds(P, B, surf.params, surf.fn, surf.bound,
+                                        bool(surf.convex), self.step_count)
+            if b.nbroken[0]:
+                self._log_breaks(self.step_count, np.array([self.time]), surf.name)
+            return
         if self._flag is None:
             self._flag = np.zeros(b.nb, dtype=np.uint8)
         newly = check_bonds(b.i, b.j, b.intact, self.p.sigma, self.surface, flag=self._flag,

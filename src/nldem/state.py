@@ -223,13 +223,26 @@ class BondState(ArrayState):
         Field("intact", I8, (), "1 while the bond holds, 0 once broken (then a frictional "
               "contact)", default=lambda s, n: np.ones(n, dtype=IDX)),
         Field("normal", F8, (3,), "unit normal of the last step, from j to i"),
-        Field("ft", F8, (3,), "tangential spring force on i [N] (history, global frame)"),
-        Field("fx", F8, (3,), "extra (non-local) shear force on i of the last step [N]"),
-        Field("moment", F8, (3,), "bending + torsion moment on i [N m] (history)"),
+        Field("ft", F8, (3,), "tangential spring force on i [N] (history, global frame; "
+              "undamaged: the force applied is (1 − D) of it)"),
+        Field("fx", F8, (3,), "extra (non-local) shear force on i of the last step [N] "
+              "(damaged)"),
+        Field("moment", F8, (3,), "bending + torsion moment on i [N m] (history, undamaged)"),
         Field("force", F8, (3,), "total elastic force on i of the last step [N] (read by the "
               "break record before the bond kernel runs)"),
         Field("torque_i", F8, (3,), "torque on i of the last step [N m]"),
         Field("torque_j", F8, (3,), "torque on j of the last step [N m]"),
+        # softening after onset (nldem.failure.softening); all zero for brittle bonds
+        Field("gf", F8, (), "fracture energy of the bond per unit of its own area, "
+              "G_F / s (s the crack-area share) [J/m²]; 0: brittle (breaks at onset)"),
+        Field("w0", F8, (), "effective opening at which the bond's damage starts, κ0 [m]; "
+              "0 before onset"),
+        Field("kappa", F8, (), "largest effective opening w = √(⟨u_n⟩² + |F_t⁰|²/(k_n k_t)) "
+              "reached since onset, κ [m]"),
+        Field("damage", F8, (), "damage D ∈ [0, 1] scaling the bond's forces and moments "
+              "(tension only for the normal force); 1: broken at the next check"),
+        Field("d_soft", F8, (), "energy dissipated by the bond's damage so far, "
+              "Σ ψ⁰ ΔD [J] (ψ⁰ the undamaged spring energy)"),
         # constants and work arrays (rebuilt: not checkpointed)
         Field("cbond", F8, (2,), "viscous coefficients (c_n, c_t) [N s/m], constant",
               checkpoint=False),
@@ -324,6 +337,10 @@ class WallArrays(ArrayState):
         Field("friction", F8, (), "Coulomb friction μ with the spheres", required=True),
         Field("radii", F8, (2,), "inner, outer radius of the annulus [m] (0, inf: a plane)",
               required=True),
+        Field("kind", I8, (), "0: plane (normal = its normal), 1: cylinder (point = the "
+              "centre of its axis segment, normal = the axis direction)"),
+        Field("cylinder", F8, (2,), "radius and half-length of a cylinder's axis segment [m] "
+              "(unused for planes)"),
         Field("displacement", F8, (3,), "displacement since the start [m]"),
         Field("reaction", F8, (3,), "force of the specimen on the wall at the last step [N]",
               checkpoint=False),

@@ -17,6 +17,15 @@ averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
   motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²); both are constant per bond and
   precomputed once by :func:`damping_coefficients`.
 
+Softening (DESIGN §6.4, :mod:`nldem.failure.softening`): a bond whose onset the break check
+recorded (B.w0[b] = κ0 > 0) carries the damage D(κ) of :func:`nldem.bonds._law.damage_of`, κ the
+largest effective opening w = √(⟨u_n⟩² + |F_t⁰|²/(k_n k_t)) since onset (F_t⁰ the undamaged
+spring force: the histories F_t, M stay undamaged). The forces applied are (1 − D) × the
+tension part of F_n, the tangential spring, the extra shear force and the moments (compression
+across the bond is carried undamaged); the dashpots by √(1 − D). Unloading is secant (to the
+origin). B.d_soft[b] accumulates ψ⁰ ΔD [J], what the damage dissipated (ψ⁰ = ½ k_n w² + the
+moments' ½ M²/k). At D = 1 the next check breaks the bond: a contact, as below.
+
 A broken bond is a frictional contact (DESIGN §1.10): F_n = k_n δ in compression (δ > 0), zero
 otherwise; |F_t| ≤ μ F_n, no moments, no extra shear force. With the law switch BROKEN_POISSON the
 Poisson term stays on in compression (F_n = max(0, k_n δ − ν A (σ'_t1t1 + σ'_t2t2))), the choice
@@ -30,6 +39,8 @@ treats the damping semi-implicitly — and the torques on i and on j
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
@@ -38,8 +49,10 @@ from .._pair import (TANGENTIAL_MASS, add3, body_power, carry, contact_velocity,
                      spring_increment, tangential_part)
 from .._vec import FASTMATH, row3, store3
 from ..assembly._kernels import store_interaction
-from ..material import BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE
-from ._law import bending_twisting, bond_tensor, extra_shear, normal_force, traction
+from ..material import (BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE,
+                        SOFTENING)
+from ._law import (bending_twisting, bond_tensor, damage_of, effective_opening, extra_shear,
+                   normal_force, traction)
 
 
 def damping_coefficients(m, bi, bj, kn, kt, gamma):
@@ -93,6 +106,10 @@ def bond_forces(P, B, law, dt):
     cmom = law[MOMENTS_ON]
     mu = law[MU]
     broken_poisson = law[BROKEN_POISSON]
+    soft_law = law[SOFTENING]
+    kappa = B.kappa
+    damage = B.damage
+    d_soft = B.d_soft
     for b in prange(B.i.shape[0]):
         i = B.i[b]
         j = B.j[b]
@@ -136,19 +153,58 @@ def bond_forces(P, B, law, dt):
             if cmom != 0.0:
                 dth = ((wi[0] - wj[0]) * dt, (wi[1] - wj[1]) * dt, (wi[2] - wj[2]) * dt)
                 mom = bending_twisting(m_old, dth, n, B.kb[b], B.ktw[b], cmom)
+            # the histories stay undamaged; what acts is (1 − D) of them
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
+            if B.w0[b] > 0.0:  # softening since onset (nldem.failure.softening)
+                kn_b = B.kn[b]
+                wb = effective_opening(-delta, ft, kn_b, B.kt[b])
+                kap = kappa[b]
+                if wb > kap:
+                    kap = wb
+                    kappa[b] = kap
+                dold = damage[b]
+                dnew = damage_of(kap, B.w0[b], kn_b, B.gf[b] * a, soft_law)
+                if dnew > dold:
+                    # ψ⁰ ΔD: what the damage increment dissipates (ψ⁰ the undamaged energy of
+                    # the springs and moments; W − Δ(stored) of a secant law)
+                    psi = 0.5 * kn_b * (wb * wb)
+                    if cmom != 0.0:
+                        tw = mom[0] * n[0] + mom[1] * n[1] + mom[2] * n[2]
+                        mb2 = mom[0] * mom[0] + mom[1] * mom[1] + mom[2] * mom[2] - tw * tw
+                        if B.kb[b] > 0.0:
+                            psi += 0.5 * mb2 / (cmom * B.kb[b])
+                        if B.ktw[b] > 0.0:
+                            psi += 0.5 * tw * tw / (cmom * B.ktw[b])
+                    d_soft[b] += psi * (dnew - dold)
+                    damage[b] = dnew
+                else:
+                    dnew = dold
+                if dnew > 0.0:
+                    keep = 1.0 - dnew
+                    if fn < 0.0:  # tension is damaged; compression is carried as it is
+                        fn *= keep
+                    ft = (keep * ft[0], keep * ft[1], keep * ft[2])
+                    fx = (keep * fx[0], keep * fx[1], keep * fx[2])
+                    mom = (keep * mom[0], keep * mom[1], keep * mom[2])
+                    root = math.sqrt(keep)  # c = 2γ√(m k): the damaged stiffness
+                    cn *= root
+                    ct *= root
         elif delta > 0.0:
             fn = max(normal_force(B.kn[b], delta, broken_poisson * poisson * nu * a, lateral), 0.0)
             ft, sliding = frictional_spring(t_old, B.kt[b], dvt, dt, fn, mu)
             if sliding:
                 ct = 0.0  # sliding: friction is the dissipation
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
         else:
             fn = 0.0
             ft = (0.0, 0.0, 0.0)
             cn = 0.0
             ct = 0.0
-        store3(b_ft, b, ft)
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
         store3(b_fx, b, fx)
-        store3(b_moment, b, mom)
         fd = dashpot(cn, ct, dvn, dvt, n)
         # tangential force acting at the contact point (the couple of F_x only if asked for)
         q = (ft[0] - ct * dvt[0] + shear_torque * fx[0],

@@ -9,6 +9,7 @@ import math
 
 from numba import njit, prange, types
 
+from nldem.bonds._law import effective_opening
 from nldem.failure.principal import principal_stresses
 from nldem.failure.surface import BOUND_TYPE, FN_TYPE
 from nldem.state import BondState, ParticleState
@@ -84,8 +85,16 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     """The break check of the compiled time loop: like :func:`check_kernel`, but it also breaks
     the bonds (B.intact[b] = 0) and records, per newly broken bond b, B.brk_step[b] = step, the
     midpoint B.brk_mid[b] [m], the normal force of the step before B.brk_fn[b] = F_b·n_b [N]
-    (compression > 0), the magnitude of its tangential force B.brk_ft[b] [N], the principal stresses B.brk_ps[b] [Pa] and the elastic work it held,
-    B.brk_energy[b] = B.energy[b] [J] (what its break releases). Returns how many broke.
+    (compression > 0), the magnitude of its tangential force B.brk_ft[b] [N], the principal
+    stresses B.brk_ps[b] [Pa] and the elastic work it held, B.brk_energy[b] = B.energy[b] [J]
+    (what its break releases). Returns how many broke.
+
+    Softening bonds (B.gf[b] > 0, :mod:`nldem.failure.softening`): reaching the surface is the
+    onset, not the break: B.w0[b] = κ0 = max(w, σ1⁺ A/k_n) [m] (w the effective opening of
+    :func:`nldem.bonds._law.effective_opening` now, σ1 the bond tensor's largest principal
+    stress) and B.kappa[b] = w; a bond whose elastic energy ½ k_n κ0² is not below G_b A has no
+    softening branch and breaks at once. A softening bond is no longer checked against the
+    surface; it breaks (recorded as above) at the first check that finds B.damage[b] = 1.
 
     convex: f is convex in σ, and P.fp, P.sp hold :func:`particle_yield` of this step's tensors
     (fp_i ≥ f(σ_i)). Then f(σ_b) ≤ ½(f(σ_i) + f(σ_j)) ≤ ½(fp_i + fp_j) (Jensen), so a bond with
@@ -109,22 +118,43 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     brk_energy = B.brk_energy
     brk_ft = B.brk_ft
     energy = B.energy
+    w0 = B.w0
+    kappa = B.kappa
     count = 0
     for b in prange(bi.shape[0]):
         if intact[b] == 0:
             continue
         i = bi[b]
         j = bj[b]
-        if convex:
+        softening = w0[b] > 0.0
+        if softening:
+            if B.damage[b] < 1.0:
+                continue  # the bond kernel softens it; it breaks here once D = 1
+        elif convex:
             fi = fp[i]
             fj = fp[j]
             if 0.5 * (fi + fj) + SLACK_CONVEX * (abs(fi) + abs(fj) + sp[i] + sp[j]) < 0.0:
                 continue
         sxx, syy, szz, sxy, syz, sxz = bond_tensor(sigma, i, j)
-        if bound(sxx, syy, szz, sxy, syz, sxz, params) < 0.0:
+        if not softening and bound(sxx, syy, szz, sxy, syz, sxz, params) < 0.0:
             continue
         s1, s2, s3 = principal_stresses(sxx, syy, szz, sxy, syz, sxz)
-        if fn(s1, s2, s3, params) >= 0.0:
+        if softening or fn(s1, s2, s3, params) >= 0.0:
+            if not softening and B.gf[b] > 0.0:
+                # onset of a softening bond: κ0 = max(w, σ1⁺ A / k_n), w its effective opening
+                # now; it softens unless its elastic energy at κ0 exceeds G_b A (no softening
+                # branch: it breaks now, as a brittle bond)
+                kn = B.kn[b]
+                dx = x[i, 0] - x[j, 0]
+                dy = x[i, 1] - x[j, 1]
+                dz = x[i, 2] - x[j, 2]
+                un = math.sqrt(dx * dx + dy * dy + dz * dz) - B.d0[b]
+                wb = effective_opening(un, (B.ft[b, 0], B.ft[b, 1], B.ft[b, 2]), kn, B.kt[b])
+                k0 = max(wb, max(s1, 0.0) * B.area[b] / kn)
+                if k0 > 0.0 and B.gf[b] * B.area[b] > 0.5 * kn * k0 * k0:
+                    w0[b] = k0
+                    kappa[b] = wb
+                    continue
             intact[b] = 0
             brk_step[b] = step
             for c in range(3):

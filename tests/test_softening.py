@@ -1,0 +1,144 @@
+"""Softening bonds (issue 16, nldem.failure.softening): a single bond pulled apart dissipates
+G_F · A_crack (A_crack = A / s), unloading and reloading follow the damaged secant, D never
+decreases, and too small a fracture energy is refused before the run."""
+import math
+
+import numpy as np
+import pytest
+
+from nldem.errors import ConfigError
+from nldem.failure import get_surface
+from nldem.failure.softening import CRACK_AREA_SHARE, min_fracture_energy
+from nldem.testing import bond_pair
+
+F_T = 6e6      # tensile strength [Pa]
+G_F = 150.0    # fracture energy [J/m²]
+
+
+def pulled_pair(law, gf=G_F, dt=1e-8):
+    sim = bond_pair(radius=1e-3, dt=dt)
+    sim.surface = get_surface("rankine", {"tensile_strength": F_T})
+    sim.set_softening(law, gf)
+    sim.p.fixed[:] = 1
+    return sim
+
+
+def pull(sim, v):
+    """Ends move apart (v > 0) or together at relative speed |v| [m/s] along x."""
+    sim.p.v_fixed[0] = (0.5 * v, 0.0, 0.0)
+    sim.p.v_fixed[1] = (-0.5 * v, 0.0, 0.0)
+
+
+def opening(sim):
+    """d − d0 of the bond at the last force evaluation [m]."""
+    return float(sim.b.dist[0] - sim.b.d0[0])
+
+
+def normal_force(sim):
+    """Tension > 0 [N]."""
+    return -float(sim.b.force[0] @ sim.b.normal[0])
+
+
+@pytest.mark.parametrize("law", ["linear", "exponential"])
+def test_single_bond_dissipates_gf_times_crack_area(law):
+    sim = pulled_pair(law)
+    b = sim.b
+    area = float(b.area[0])
+    pull(sim, 0.1)  # 1 nm per step
+    steps = 0
+    while b.intact[0] == 1 and steps < 200_000:
+        sim.run(1000)
+        steps += 1000
+    assert b.intact[0] == 0
+    # by hand: the bond takes G_b A = (G_F / s) A of work, all of it released when it separates
+    expected = G_F * area / CRACK_AREA_SHARE
+    assert b.brk_energy[0] == pytest.approx(expected, rel=2e-3)
+    assert b.energy[0] == pytest.approx(expected, rel=2e-3)
+    # onset where the bond tensor reached f_t: σ_xx = F a / V = ¾ E u / d0 for this pair
+    kn, d0 = float(b.kn[0]), float(b.d0[0])
+    u_on = 4.0 / 3.0 * F_T * d0 * area / (kn * d0)
+    assert b.w0[0] == pytest.approx(u_on, rel=3e-3)
+    # the damage's own account of the dissipation (ψ⁰ ΔD summed) is the same energy
+    assert b.d_soft[0] == pytest.approx(expected, rel=2e-2)
+    # the budget: all of it in energy_broken, nothing left in the bonds
+    e = sim.energy()
+    assert e["energy_broken"] == pytest.approx(expected, rel=2e-3)
+    assert abs(e["energy_bonds"]) < 1e-9 * expected
+
+
+def test_unloading_and_reloading_follow_the_damaged_secant():
+    sim = pulled_pair("linear")
+    b = sim.b
+    kn = float(b.kn[0])
+    pull(sim, 0.1)
+    # to 5× the onset opening
+    while b.w0[0] == 0.0 or b.kappa[0] < 5.0 * b.w0[0]:
+        sim.run(100)
+    dmg = float(b.damage[0])
+    assert 0.0 < dmg < 1.0
+    u_max = opening(sim)
+    f_max = normal_force(sim)
+    assert f_max == pytest.approx((1.0 - dmg) * kn * u_max, rel=1e-9)
+    # unload halfway: the secant (1 − D) k_n u, D frozen (the first step after the reversal
+    # still sees the positions the last loading step moved to: one more increment of D)
+    pull(sim, -0.1)
+    sim.run(1)
+    dmg = float(b.damage[0])
+    u_max = float(b.kappa[0])
+    sim.run(int(round(0.5 * u_max / (0.1 * sim.dt))))
+    u = opening(sim)
+    assert u == pytest.approx(0.5 * u_max, rel=1e-2)
+    assert normal_force(sim) == pytest.approx((1.0 - dmg) * kn * u, rel=1e-6)
+    assert b.damage[0] == dmg
+    # into compression: carried undamaged (k_n δ)
+    sim.run(int(round(0.7 * u_max / (0.1 * sim.dt))))
+    u = opening(sim)
+    assert u < 0
+    assert normal_force(sim) == pytest.approx(kn * u, rel=1e-6)
+    assert b.damage[0] == dmg
+    # reload: the same secant up to u_max, then the damage grows again
+    pull(sim, 0.1)
+    sim.run(int(round(1.1 * u_max / (0.1 * sim.dt))))
+    assert b.kappa[0] == u_max
+    u = opening(sim)
+    assert u < u_max
+    assert normal_force(sim) == pytest.approx((1.0 - dmg) * kn * u, rel=1e-6)
+    assert b.damage[0] == dmg
+    sim.run(int(round(0.5 * u_max / (0.1 * sim.dt))))
+    assert b.damage[0] > dmg
+
+
+def test_damage_never_decreases():
+    sim = pulled_pair("exponential")
+    b = sim.b
+    rng = np.random.default_rng(0)
+    last = 0.0
+    for k in range(300):
+        pull(sim, 0.1 * (1.0 if k % 7 < 4 else -1.0) * rng.uniform(0.5, 1.5))
+        sim.run(200)
+        assert b.damage[0] >= last
+        last = float(b.damage[0])
+    assert 0.0 < last
+
+
+def test_bad_fracture_energy_names_the_key_and_the_bound():
+    sim = bond_pair(radius=1e-3)
+    sim.surface = get_surface("rankine", {"tensile_strength": F_T})
+    gmin = min_fracture_energy(sim.b, F_T)
+    # by hand: s ½ f_t² A / k_n = s ½ f_t² d0 / E
+    assert gmin == pytest.approx(CRACK_AREA_SHARE * 0.5 * F_T**2 * 2e-3 / 40e9, rel=1e-9)
+    with pytest.raises(ConfigError, match=r"failure\.fracture_energy.*smallest admissible"):
+        sim.set_softening("linear", 0.5 * gmin)
+    with pytest.raises(ConfigError, match=r"failure\.fracture_energy.*> 0"):
+        sim.set_softening("exponential", 0.0)
+    assert sim.set_softening("linear", 2.0 * gmin) == pytest.approx(gmin)
+
+
+def test_none_leaves_bonds_brittle():
+    sim = bond_pair(radius=1e-3)
+    sim.surface = get_surface("rankine", {"tensile_strength": F_T})
+    sim.set_softening("none")
+    sim.p.fixed[:] = 1
+    pull(sim, 0.1)
+    sim.run(2000)
+    assert sim.b.intact[0] == 0 and sim.b.w0[0] == 0.0 and sim.b.damage[0] == 0.0
