@@ -230,9 +230,9 @@ F = Field  # short alias for the table below
 # fmt: off
 # key                          type           default                  constraint / unit / doc
 SCHEMA: dict[str, Field] = {
-    "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear"), doc="which laboratory test to run"),
+    "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear", "bending"), doc="which laboratory test to run"),
 
-    "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen"), doc="specimen geometry"),
+    "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen", "notched_beam"), doc="specimen geometry (notched_beam: a box of specimen.size with the notch of bending.notch_depth × bending.notch_width cut at mid-length from the bottom)"),
     "specimen.diameter":         F(float, 0.1, "m", min=0, min_exclusive=True, doc="cylinder diameter"),
     "specimen.height":           F(float, 0.2, "m", min=0, min_exclusive=True, doc="cylinder height"),
     "specimen.size":             F(FloatList(3), [0.022, 0.022, 0.044], "m", min=0, min_exclusive=True, doc="box edge lengths (x, y, z)"),
@@ -263,6 +263,9 @@ SCHEMA: dict[str, Field] = {
     "failure.friction_angle":    F(float, 60.0, "deg", min=0, max=90, max_exclusive=True, doc="internal friction angle"),
     "failure.params":            F(FloatDict(), {}, PER_PARAMETER, doc="parameters of user yield surfaces"),
     "failure.drucker_prager_match": F(str, "compression", "-", choices=("compression", "tension"), doc="Mohr–Coulomb meridian the Drucker–Prager cone matches"),
+    "failure.softening":         F(str,   "none", "-", choices=("none", "linear", "exponential"), doc="bond behaviour after the surface is reached: none = brittle break; linear / exponential = damage D growing with the effective opening √(⟨u_n⟩² + (k_t/k_n) u_t²) so that a bond pulled apart dissipates G_F per unit of the crack area it stands for (docs/tests/bending.md)"),
+    "failure.fracture_energy":   F(float, 150.0, "J/m^2", doc="fracture energy G_F of the softening bonds; must be > 0 and large enough that no bond snaps back (the error names the smallest admissible value)"),
+    "failure.crack_area_share":  F(float, 1.5, "-", min=0, min_exclusive=True, doc="crack-area share s: the bonds crossing a plane carry s × its area; each bond gets G_F / s per unit of its own area (measured: benchmarks/SCENARIOS.md)"),
     "failure.module":            F(str,   "", "-", doc='a .py file or module that registers user yield surfaces; "" = none'),
 
     "contact.friction":          F(float, 0.1, "-", min=0, doc="particle-particle Coulomb friction coefficient"),
@@ -270,6 +273,11 @@ SCHEMA: dict[str, Field] = {
     "contact.restitution":       F(float, 0.0, "-", min=0, max=1, doc="coefficient of restitution"),
     "contact.law":               F(str,   "linear", "-", choices=("linear", "hertz"), doc="unbonded contact law"),
     "contact.broken_poisson":    F(bool,  False, "-", doc="broken bonds in compression keep the non-local Poisson term (DESIGN §1.10: k_n δ only)"),
+
+    "bending.span":              F(float, 0.12, "m", min=0, min_exclusive=True, doc="distance between the two support cylinders (bending)"),
+    "bending.notch_depth":       F(float, 0.012, "m", min=0, min_exclusive=True, doc="depth of the mid-span notch cut from the bottom face (bending)"),
+    "bending.notch_width":       F(float, 0.003, "m", min=0, min_exclusive=True, doc="width of the notch along the beam (bending)"),
+    "bending.roller_radius":     F(float, 0.005, "m", min=0, min_exclusive=True, doc="radius of the support and load cylinders (bending)"),
 
     "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative velocity of the plates (shear: of the piston)"),
     "loading.strain":            F(float, 2e-4, "-", min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),

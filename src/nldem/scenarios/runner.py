@@ -52,12 +52,13 @@ HISTORY_EVERY_S = 5.0
 
 
 def scenario_class(name: str):
+    from .bending import Bending
     from .bts import BTS
     from .elastic import Elastic
     from .shear import Shear
     from .ucs import UCS
 
-    return {"elastic": Elastic, "ucs": UCS, "bts": BTS, "shear": Shear}[name]
+    return {"elastic": Elastic, "ucs": UCS, "bts": BTS, "shear": Shear, "bending": Bending}[name]
 
 
 def set_threads(n: int) -> int:
@@ -97,6 +98,8 @@ def build(cfg):
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
+    if fail["softening"] != "none":  # softening bonds (nldem.failure.softening)
+        sim.set_softening(fail["softening"], fail["fracture_energy"], fail["crack_area_share"])
     scen.start(sim)
     return scen, sim, {"specimen": specimen, "packing": packing, "critical_time_step": dt_crit}
 
@@ -113,7 +116,9 @@ def write_frame(vtk: VtkSeries, sim: Simulation, only_missing: bool = False) -> 
                                                  "stress": p.sigma, "broken_bonds": broken,
                                                  "skin": p.skin})
     if not (only_missing and vtk.bond_frames and vtk.bond_frames[-1][0] == t):
-        vtk.write_bonds(sim.time, p.x, b.i, b.j, {"intact": b.intact, "area": b.area})
+        vtk.write_bonds(sim.time, p.x, b.i, b.j, {"intact": b.intact, "area": b.area,
+                                                  "damage": np.where(b.intact == 0, 1.0,
+                                                                     b.damage)})
 
 
 class _Signals:

@@ -33,6 +33,12 @@ def shape_from(cfg):
         return make_shape("cylinder", diameter=s["diameter"], height=s["height"])
     if name == "box":
         return make_shape("box", size=tuple(s["size"]))
+    if name == "notched_beam":
+        from . import bending  # noqa: F401  (registers the shape)
+
+        b = cfg["bending"]
+        return make_shape("notched_beam", size=tuple(s["size"]), notch_depth=b["notch_depth"],
+                          notch_width=b["notch_width"])
     return make_shape(name)
 
 

@@ -1,4 +1,7 @@
-"""Sphere–plane wall contacts (DESIGN §1.11), one ``prange`` iteration per particle.
+"""Sphere–plane and sphere–cylinder wall contacts (DESIGN §1.11), one ``prange`` iteration per
+particle. A cylinder (``W.kind[k] = 1``, :mod:`nldem.walls.cylinder`) gives each sphere its own
+normal n (from the axis segment to the centre) and distance h from its surface; then the
+contact is the plane's below with that n and h.
 
 For wall k (point p_k, unit normal n_k pointing into the specimen, velocity u_k) and sphere i:
 distance h = (x_i − p_k)·n_k, overlap δ = R_i − h > 0. Normal force on i along n_k:
@@ -51,6 +54,8 @@ def wall_forces(P, W, law, dt):
     wv = W.velocity
     wmu = W.friction
     wrad = W.radii
+    wkind = W.kind
+    wcyl = W.cylinder
     ftw = W.history
     fw = W.contact_force
     fe = W.elastic_force
@@ -66,10 +71,27 @@ def wall_forces(P, W, law, dt):
     hertz = law[HERTZ]
     for i in prange(x.shape[0]):
         for k in range(nwall):
-            n = row3(wn, k)
-            h = dot(x[i, 0] - wp[k, 0], x[i, 1] - wp[k, 1], x[i, 2] - wp[k, 2], n[0], n[1], n[2])
+            if wkind[k] == 1:
+                # cylinder: nearest point of the axis segment, normal from it to the sphere,
+                # h the distance of the centre from the cylinder's surface (nldem.walls.cylinder)
+                ax = row3(wn, k)
+                rx = x[i, 0] - wp[k, 0]
+                ry = x[i, 1] - wp[k, 1]
+                rz = x[i, 2] - wp[k, 2]
+                sa = dot(rx, ry, rz, ax[0], ax[1], ax[2])
+                sa = min(max(sa, -wcyl[k, 1]), wcyl[k, 1])
+                qx = rx - sa * ax[0]
+                qy = ry - sa * ax[1]
+                qz = rz - sa * ax[2]
+                ha = math.sqrt(qx * qx + qy * qy + qz * qz)
+                n = (qx / ha, qy / ha, qz / ha)
+                h = ha - wcyl[k, 0]
+            else:
+                n = row3(wn, k)
+                h = dot(x[i, 0] - wp[k, 0], x[i, 1] - wp[k, 1], x[i, 2] - wp[k, 2],
+                        n[0], n[1], n[2])
             ov = r[i] - h
-            if ov > 0.0 and (wrad[k, 0] > 0.0 or wrad[k, 1] < math.inf):
+            if ov > 0.0 and wkind[k] == 0 and (wrad[k, 0] > 0.0 or wrad[k, 1] < math.inf):
                 # annulus / disc: radial distance of the contact point from the wall centre
                 qx = x[i, 0] - n[0] * h - wp[k, 0]
                 qy = x[i, 1] - n[1] * h - wp[k, 1]

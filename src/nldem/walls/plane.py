@@ -1,4 +1,5 @@
-"""Rigid plane walls moving at a prescribed velocity (DESIGN §1.11)."""
+"""Rigid plane walls moving at a prescribed velocity (DESIGN §1.11), and the WallSet of every
+wall type (planes here, cylinders in :mod:`nldem.walls.cylinder`)."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -38,7 +39,7 @@ class WallSet(WallArrays):
     per-contact arrays ``history`` (tangential spring force [N]) and ``contact_force`` (force of
     wall k on particle i [N]), ``[n_particles, nw, 3]``."""
 
-    def __init__(self, walls: list[PlaneWall], n_particles: int):
+    def __init__(self, walls: list, n_particles: int):
         self.walls = list(walls)
         nw = len(self.walls)
         super().__init__(
@@ -48,7 +49,10 @@ class WallSet(WallArrays):
             velocity=np.array([w.velocity for w in self.walls], dtype=np.float64).reshape(nw, 3),
             friction=np.array([w.friction for w in self.walls], dtype=np.float64),
             radii=np.array([[w.inner_radius, w.outer_radius] for w in self.walls],
-                           dtype=np.float64).reshape(nw, 2))
+                           dtype=np.float64).reshape(nw, 2),
+            kind=np.array([getattr(w, "kind", 0) for w in self.walls], dtype=np.int64),
+            cylinder=np.array([[getattr(w, "radius", 0.0), 0.5 * getattr(w, "length", 0.0)]
+                               for w in self.walls], dtype=np.float64).reshape(nw, 2))
         self.history = np.zeros((n_particles, nw, 3))
         self.contact_force = np.zeros((n_particles, nw, 3))
         self.elastic_force = np.zeros((n_particles, nw, 3))
