@@ -18,12 +18,13 @@ from __future__ import annotations
 
 from numba import njit, types
 
-from .assembly._kernels import finish_stress, gather
+from .assembly._kernels import finish_stress, gather, gather_energy
 from .bonds._kernels import bond_forces
 from .contacts._kernels import contact_forces, max_displacement_sq
 from .failure._kernels import break_bonds, particle_yield
 from .failure.surface import BOUND_TYPE, FN_TYPE
 from .integrate._kernels import symplectic_euler
+from .material import SOFTENING
 from .state import LOOP_TYPE, BondState, ContactArrays, ParticleState, WallArrays
 from .walls._kernels import wall_forces, wall_reactions_into
 
@@ -57,6 +58,7 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
     dt = S.dt
     nwall = wp.shape[0]
     nc = C.i.shape[0]
+    soft = law[SOFTENING] != 0.0
     reac = W.reaction
     reac_old = reac.copy()
     for k in range(nsteps):
@@ -73,7 +75,7 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
         if S.check:
             if S.convex:
                 particle_yield(P, params, fn, bound)
-            B.nbroken[0] += break_bonds(P, B, params, fn, bound, S.convex, S.step0 + k)
+            B.nbroken[0] += break_bonds(P, B, params, fn, bound, S.convex, S.step0 + k, soft)
         # 4 bonds, 6 gather
         bond_forces(P, B, law, dt)
         gather(P, B, True)
@@ -81,6 +83,7 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
         if S.has_contacts and nc > 0:
             contact_forces(P, C, law, dt)
             gather(P, C, False)
+            gather_energy(P, C)
         # 7 walls and their reactions; the work of the walls on the specimen
         if nwall > 0:
             for q in range(nwall):

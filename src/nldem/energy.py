@@ -49,14 +49,14 @@ def budget(sim) -> dict:
     broken = b.intact == 0
     d_soft = float(np.sum(b.d_soft[~broken]))
     d_broken = float(np.sum(b.brk_energy[broken]))
-    friction = float(np.sum(p.d_friction))
+    friction = float(np.sum(p.d_friction) + np.sum(b.d_friction))
     contacts = (float(np.sum(b.energy[broken])) - d_broken + float(np.sum(p.w_contact))
                 - friction)
     out = {"energy_external": float(sim.work + np.sum(p.w_body)),
            "energy_kinetic": float(np.sum(p.ke)),
            "energy_bonds": float(np.sum(b.energy[~broken])) - d_soft,
            "energy_contacts": contacts,
-           "energy_viscous": float(np.sum(p.d_viscous)),
+           "energy_viscous": float(np.sum(p.d_viscous) + np.sum(b.d_viscous)),
            "energy_local_damping": float(np.sum(p.d_local)),
            "energy_friction": friction,
            "energy_broken": d_broken + d_soft}

@@ -217,8 +217,11 @@ class Simulation:
             P, B = self.p.kernel(), b.kernel()
             if surf.convex:
                 particle_yield(P, surf.params, surf.fn, surf.bound)
+            from .material import SOFTENING
+
             b.nbroken[0] += break_bonds(P, B, surf.params, surf.fn, surf.bound,
-                                        bool(surf.convex), self.step_count)
+                                        bool(surf.convex), self.step_count,
+                                        bool(self.law[SOFTENING] != 0.0))
             if b.nbroken[0]:
                 self._log_breaks(self.step_count, np.array([self.time]), surf.name)
             return

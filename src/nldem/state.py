@@ -256,8 +256,9 @@ class BondState(ArrayState):
               "bond); after it broke, plus its work as a contact"),
         Field("brk_energy", F8, (), "the bond's elastic work when it broke: the energy its "
               "break released [J]"),
-        Field("dw", F8, (3,), "this step's (contact work, friction, viscous dissipation) [J], "
-              "gathered half to each particle", checkpoint=False),
+        Field("d_viscous", F8, (), "energy its dashpots dissipated [J]"),
+        Field("d_friction", F8, (), "energy dissipated by sliding while broken and in contact "
+              "[J]"),
         # break records of the compiled loop (see nldem._advance); moved into the event log
         Field("brk_step", I8, (), "step at which the bond broke, −1 while intact",
               checkpoint=False, default=lambda s, n: np.full(n, -1, dtype=IDX)),

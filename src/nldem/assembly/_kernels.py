@@ -59,9 +59,7 @@ def store_interaction(normal, branch, dist, force_a, fdamp_a, cdamp, torque_i, t
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def gather(P, K, init):
     """Add interaction forces, torques and stress moments into rows of P.f, P.t, P.sraw, and
-    the damping matrices into P.dmat / P.rmat (zeroing them first when ``init``), and half of
-    each interaction's energy of the step (``dw``: contact work, friction, viscous dissipation)
-    into P.w_contact, P.d_friction, P.d_viscous (cumulative). K: the interactions (a bond or
+    the damping matrices into P.dmat / P.rmat (zeroing them first when ``init``). K: the interactions (a bond or
     contact kernel view: i, force, fdamp, cdamp, torque_i, torque_j, normal, branch, dist, dw
     and the incidence lists ptr, ent).
 
@@ -85,10 +83,6 @@ def gather(P, K, init):
     torque_j = K.torque_j
     branch = K.branch
     dist = K.dist
-    dw = K.dw
-    w_contact = P.w_contact
-    d_friction = P.d_friction
-    d_viscous = P.d_viscous
     n = ptr.shape[0] - 1
     for p in prange(n):
         if init:
@@ -119,7 +113,24 @@ def gather(P, K, init):
             ct = cdamp[b, 1]
             if cn != 0.0 or ct != 0.0:
                 add_damping(dmat, rmat, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2], a)
-            # the interaction's energy of the step, half to each of its particles
+
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def gather_energy(P, C):
+    """Half of each unbonded contact's energy of the step (C.dw: contact work, friction,
+    viscous dissipation [J]) into P.w_contact, P.d_friction, P.d_viscous (cumulative, per
+    particle: the contact list is rebuilt, bonds keep theirs per bond). Race-free like
+    :func:`gather`."""
+    ptr = C.ptr
+    ent = C.ent
+    dw = C.dw
+    w_contact = P.w_contact
+    d_friction = P.d_friction
+    d_viscous = P.d_viscous
+    for p in prange(ptr.shape[0] - 1):
+        for k in range(ptr[p], ptr[p + 1]):
+            b = ent[k]
             w_contact[p] += 0.5 * dw[b, 0]
             d_friction[p] += 0.5 * dw[b, 1]
             d_viscous[p] += 0.5 * dw[b, 2]

@@ -98,7 +98,8 @@ def bond_forces(P, B, law, dt):
     torque_j = B.torque_j
     energy = B.energy
     brk_energy = B.brk_energy
-    dw = B.dw
+    b_visc = B.d_viscous
+    b_fric = B.d_friction
     nu = law[NU]
     poisson = law[POISSON_ON]
     shear = law[SHEAR_ON]
@@ -126,10 +127,8 @@ def bond_forces(P, B, law, dt):
         ft_prev = row3(b_ft, b)
         ai_old = branch[b]
         fd_old = row3(fdamp, b)
-        tdi_old, tdj_old = lever_torques(o, ai_old, dist[b] - ai_old, tangential_part(fd_old, o))
         p_all_old = body_power(add3(row3(force, b), fd_old), row3(torque_i, b),
                                row3(torque_j, b), vi, wi, vj, wj)
-        p_d_old = body_power(fd_old, tdi_old, tdj_old, vi, wi, vj, wj)
         cs, sn = mean_spin(wi, wj, n, dt)
         t_old = tangential_part(carry(row3(b_ft, b), o, n, cs, sn), n)
         m_old = carry(row3(b_moment, b), o, n, cs, sn)
@@ -156,7 +155,7 @@ def bond_forces(P, B, law, dt):
             # the histories stay undamaged; what acts is (1 − D) of them
             store3(b_ft, b, ft)
             store3(b_moment, b, mom)
-            if B.w0[b] > 0.0:  # softening since onset (nldem.failure.softening)
+            if soft_law != 0.0 and B.w0[b] > 0.0:  # softening since onset (failure.softening)
                 kn_b = B.kn[b]
                 wb = effective_opening(-delta, ft, kn_b, B.kt[b])
                 kap = kappa[b]
@@ -214,9 +213,13 @@ def bond_forces(P, B, law, dt):
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), add3(ft, fx))
         ti = add3(ti, mom)
         tj = (tj[0] - mom[0], tj[1] - mom[1], tj[2] - mom[2])
-        # energy: elastic work on the bond, viscous dissipation, friction of a sliding contact
-        tdi, tdj = lever_torques(n, ai, aj, (-ct * dvt[0], -ct * dvt[1], -ct * dvt[2]))
-        p_d = body_power(fd, tdi, tdj, vi, wi, vj, wj)
+        # energy: elastic work on the bond, viscous dissipation, friction of a sliding contact.
+        # A dashpot acts at the contact point, so its power is f_d·Δv_cp (the last step's with
+        # this step's Δv_cp: only the split between elastic and viscous is approximate; their
+        # sum, from the stored forces and torques, is exact)
+        dv = (dvn * n[0] + dvt[0], dvn * n[1] + dvt[1], dvn * n[2] + dvt[2])
+        p_d_old = fd_old[0] * dv[0] + fd_old[1] * dv[1] + fd_old[2] * dv[2]
+        p_d = fd[0] * dv[0] + fd[1] * dv[1] + fd[2] * dv[2]
         p_all = body_power(add3(elastic, fd), ti, tj, vi, wi, vj, wj)
         w_el = -0.5 * dt * (p_all_old - p_d_old + p_all - p_d)
         # a bond broken at this step's check (its work still equals what was recorded then):
@@ -234,8 +237,8 @@ def bond_forces(P, B, law, dt):
             w_t = -0.5 * dt * (body_power(ft_prev, li_old, lj_old, vi, wi, vj, wj)
                                + body_power(ft, li, lj, vi, wi, vj, wj))
             fric = w_t - (spring_energy(ft, B.kt[b]) - spring_energy(ft_prev, B.kt[b]))
-        dw[b, 0] = 0.0
-        dw[b, 1] = fric
-        dw[b, 2] = -0.5 * dt * (p_d_old + p_d)
+        if fric != 0.0:
+            b_fric[b] += fric
+        b_visc[b] -= 0.5 * dt * (p_d_old + p_d)
         store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
                           b, n, ai, d, elastic, fd, cn, ct, ti, tj)

@@ -82,11 +82,11 @@ def contact_forces(P, C, law, dt):
         ft_prev = row3(c_ft, c)
         ai_old = branch[c]
         aj_old = dist[c] - ai_old
-        tdi_old, tdj_old = lever_torques(o, ai_old, aj_old, tangential_part(fd_old, o))
         p_all_old = body_power(add3(f_old, fd_old), row3(torque_i, c), row3(torque_j, c),
                                vi, wi, vj, wj)
-        p_d_old = body_power(fd_old, tdi_old, tdj_old, vi, wi, vj, wj)
         if ov <= 0.0:  # the pair opened during the step: the half of the work of its last force
+            tdi_old, tdj_old = lever_torques(o, ai_old, aj_old, tangential_part(fd_old, o))
+            p_d_old = body_power(fd_old, tdi_old, tdj_old, vi, wi, vj, wj)
             dw[c, 0] = -0.5 * dt * (p_all_old - p_d_old)
             dw[c, 1] = 0.0
             dw[c, 2] = -0.5 * dt * p_d_old
@@ -119,8 +119,11 @@ def contact_forces(P, C, law, dt):
         ti, tj = lever_torques(n, ai, aj, q)
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), ft)
         # energy: work on the contact, its viscous dissipation, and friction when sliding
-        tdi, tdj = lever_torques(n, ai, aj, (-ct * dvt[0], -ct * dvt[1], -ct * dvt[2]))
-        p_d = body_power(fd, tdi, tdj, vi, wi, vj, wj)
+        # a dashpot's power is f_d·Δv_cp (the last step's with this step's Δv_cp: the split is
+        # approximate, the sum exact; see the bond kernel)
+        dv = (dvn * n[0] + dvt[0], dvn * n[1] + dvt[1], dvn * n[2] + dvt[2])
+        p_d_old = fd_old[0] * dv[0] + fd_old[1] * dv[1] + fd_old[2] * dv[2]
+        p_d = fd[0] * dv[0] + fd[1] * dv[1] + fd[2] * dv[2]
         p_all = body_power(add3(elastic, fd), ti, tj, vi, wi, vj, wj)
         fric = 0.0
         if sliding:

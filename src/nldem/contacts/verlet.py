@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..assembly._kernels import gather
+from ..assembly._kernels import gather, gather_energy
 from ..neighbors import cell_list_pairs
 from ..state import ContactArrays
 from ._kernels import contact_forces, max_displacement_sq
@@ -70,6 +70,7 @@ class ContactSet(ContactArrays):
         C = self.kernel()
         contact_forces(P, C, law, dt)
         gather(P, C, False)
+        gather_energy(P, C)
 
     @property
     def active(self) -> int:

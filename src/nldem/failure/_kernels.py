@@ -79,9 +79,9 @@ def particle_yield(P, params, fn, bound):
 
 
 @njit(types.int64(ParticleState.KERNEL_TYPE, BondState.KERNEL_TYPE, _P, FN_TYPE, BOUND_TYPE,
-                  types.boolean, types.int64),
+                  types.boolean, types.int64, types.boolean),
       cache=True, parallel=True, error_model="numpy")
-def break_bonds(P, B, params, fn, bound, convex, step):
+def break_bonds(P, B, params, fn, bound, convex, step, soft):
     """The break check of the compiled time loop: like :func:`check_kernel`, but it also breaks
     the bonds (B.intact[b] = 0) and records, per newly broken bond b, B.brk_step[b] = step, the
     midpoint B.brk_mid[b] [m], the normal force of the step before B.brk_fn[b] = F_b·n_b [N]
@@ -95,6 +95,8 @@ def break_bonds(P, B, params, fn, bound, convex, step):
     stress) and B.kappa[b] = w; a bond whose elastic energy ½ k_n κ0² is not below G_b A has no
     softening branch and breaks at once. A softening bond is no longer checked against the
     surface; it breaks (recorded as above) at the first check that finds B.damage[b] = 1.
+
+    soft: softening is on (the law's SOFTENING slot); off, the softening fields are not read.
 
     convex: f is convex in σ, and P.fp, P.sp hold :func:`particle_yield` of this step's tensors
     (fp_i ≥ f(σ_i)). Then f(σ_b) ≤ ½(f(σ_i) + f(σ_j)) ≤ ½(fp_i + fp_j) (Jensen), so a bond with
@@ -126,7 +128,7 @@ def break_bonds(P, B, params, fn, bound, convex, step):
             continue
         i = bi[b]
         j = bj[b]
-        softening = w0[b] > 0.0
+        softening = soft and w0[b] > 0.0
         if softening:
             if B.damage[b] < 1.0:
                 continue  # the bond kernel softens it; it breaks here once D = 1
@@ -140,7 +142,7 @@ def break_bonds(P, B, params, fn, bound, convex, step):
             continue
         s1, s2, s3 = principal_stresses(sxx, syy, szz, sxy, syz, sxz)
         if softening or fn(s1, s2, s3, params) >= 0.0:
-            if not softening and B.gf[b] > 0.0:
+            if soft and not softening and B.gf[b] > 0.0:
                 # onset of a softening bond: κ0 = max(w, σ1⁺ A / k_n), w its effective opening
                 # now; it softens unless its elastic energy at κ0 exceeds G_b A (no softening
                 # branch: it breaks now, as a brittle bond)

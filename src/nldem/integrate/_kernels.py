@@ -151,19 +151,20 @@ def symplectic_euler(P, dt, alpha, gravity):
         loc3, loc4, loc5 = tx - t0x, ty - t0y, tz - t0z
         imp0, imp1, imp2 = m[i] * ax - fx, m[i] * ay - fy, m[i] * az - fz
         imp3, imp4, imp5 = inertia[i] * bx - tx, inertia[i] * by - ty, inertia[i] * bz - tz
-        d_local[i] -= 0.5 * dt * ((f_loc[i, 0] + loc0) * vx + (f_loc[i, 1] + loc1) * vy
-                                  + (f_loc[i, 2] + loc2) * vz + (f_loc[i, 3] + loc3) * wx
-                                  + (f_loc[i, 4] + loc4) * wy + (f_loc[i, 5] + loc5) * wz)
+        if alpha != 0.0:  # (without local damping f_loc stays zero)
+            d_local[i] -= 0.5 * dt * ((f_loc[i, 0] + loc0) * vx + (f_loc[i, 1] + loc1) * vy
+                                      + (f_loc[i, 2] + loc2) * vz + (f_loc[i, 3] + loc3) * wx
+                                      + (f_loc[i, 4] + loc4) * wy + (f_loc[i, 5] + loc5) * wz)
+            f_loc[i, 0] = loc0
+            f_loc[i, 1] = loc1
+            f_loc[i, 2] = loc2
+            f_loc[i, 3] = loc3
+            f_loc[i, 4] = loc4
+            f_loc[i, 5] = loc5
         d_viscous[i] -= 0.5 * dt * ((f_imp[i, 0] + imp0) * vx + (f_imp[i, 1] + imp1) * vy
                                     + (f_imp[i, 2] + imp2) * vz + (f_imp[i, 3] + imp3) * wx
                                     + (f_imp[i, 4] + imp4) * wy + (f_imp[i, 5] + imp5) * wz)
         w_body[i] += m[i] * (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt
-        f_loc[i, 0] = loc0
-        f_loc[i, 1] = loc1
-        f_loc[i, 2] = loc2
-        f_loc[i, 3] = loc3
-        f_loc[i, 4] = loc4
-        f_loc[i, 5] = loc5
         f_imp[i, 0] = imp0
         f_imp[i, 1] = imp1
         f_imp[i, 2] = imp2
