@@ -35,7 +35,7 @@ def _scalars(obj, names):
 
 
 SCENARIO_STATE = ("peak", "peak_time", "peak_step", "peak_strain", "held", "_last", "_last_strain",
-                  "energy_wmax")
+                  "energy_wmax", "_driving", "_rows_confined")
 
 
 def _history_text(rows: dict) -> str:
