@@ -12,7 +12,10 @@ from .errors import NldemError
 def _run(args) -> int:
     from .scenarios.runner import run
 
-    summary = run(args.scenario, args.set, out_dir=args.out, quiet=args.quiet,
+    from .io.config import params_overrides
+
+    over = (params_overrides(args.params) if args.params else []) + list(args.set)
+    summary = run(args.scenario, over, out_dir=args.out, quiet=args.quiet,
                   overwrite=args.overwrite, checkpoint_every=args.checkpoint_every)
     return _report(args, summary)
 
@@ -69,6 +72,9 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("scenario")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key (dotted path), repeatable")
+    r.add_argument("--params", metavar="FILE", default=None,
+                   help="a TOML file of keys to override (e.g. examples/calibrated/rankine.toml), "
+                        "applied before any --set")
     r.add_argument("--out", default="nldem-run", help="output directory")
     r.add_argument("--quiet", action="store_true", help="no progress bar or report")
     r.add_argument("--overwrite", action="store_true", help="allow a non-empty output directory")

@@ -320,6 +320,28 @@ def load_config(source: Any, overrides: Any = None) -> Config:
     return _unflatten(_validate_flat(_apply_flat(flat, overrides)))
 
 
+def params_overrides(path: str | os.PathLike) -> list[str]:
+    """The overrides of a parameter file, as ``KEY=VALUE`` strings in file order: a TOML file
+    holding only the keys to override, in the tables of a scenario config (``[failure]
+    tensile_strength = 5.2e6`` …), such as ``examples/calibrated/*.toml``. ``nldem run SCENARIO
+    --params FILE`` applies them before any ``--set``. A missing file, bad TOML or an unknown key
+    is a ConfigError naming the file (and the key)."""
+    import tomli_w
+
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"--params {path}: no such file")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"--params {path}: not a TOML file ({exc})") from None
+    try:
+        flat = _flatten(data)
+    except ConfigError as exc:
+        raise ConfigError(f"--params {path}: {exc}") from None
+    return [f"{k}={tomli_w.dumps({'v': v}).split('=', 1)[1].strip()}" for k, v in flat.items()]
+
+
 def dumps_config(cfg: Mapping) -> str:
     """The fully resolved config as TOML text."""
     import tomli_w
