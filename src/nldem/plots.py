@@ -10,6 +10,17 @@ import matplotlib.pyplot as plt  # noqa: E402
 from .io.atomic import atomic_path  # noqa: E402
 
 
+
+def save_figure(fig, path, tight: bool = True) -> None:
+    """Save ``fig`` as a PNG at ``path`` atomically (after ``tight_layout`` unless told not to)
+    and close it: the one way nldem writes its pictures."""
+    if tight:
+        fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png")
+    plt.close(fig)
+
+
 def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment"):
     """A curve with optional horizontal lines at the experimental band (lo, hi)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
@@ -22,10 +33,7 @@ def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment")
     ax.set_title(title)
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def damage_slice(x, r, damage, path, normal_axis=1, title="damage in the mid-plane", slab=None):
@@ -36,9 +44,7 @@ def damage_slice(x, r, damage, path, normal_axis=1, title="damage in the mid-pla
     x [m] ``[n, 3]``, r [m] ``[n]``, damage [-] ``[n]``; ``slab`` [m]: half-thickness of the
     slab (default: the mean radius). The colour bar spans the height of the plot."""
     fig = damage_figure(x, r, damage, normal_axis=normal_axis, title=title, slab=slab)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_figure(fig, path, tight=False)
 
 
 def damage_figure(x, r, damage, normal_axis=1, title="damage in the mid-plane", slab=None):
@@ -94,17 +100,10 @@ def energy_budget(history, path):
     ax.set_ylabel("energy [J]")
     ax.grid(alpha=0.3)
     ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 # --- crack statistics and AE events (nldem.analyze) -------------------------------------------
-def _save(fig, path):
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
 
 
 def crack_rose(theta_deg, tensile, path, bin_deg=10.0,
@@ -138,7 +137,7 @@ def crack_rose(theta_deg, tensile, path, bin_deg=10.0,
                  fontsize=9)
     ax.legend(loc="lower left", bbox_to_anchor=(-0.1, -0.12), fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path, tight=False)
 
 
 def crack_count(history, break_step, tensile, path, title="cumulative cracks"):
@@ -175,7 +174,7 @@ def crack_count(history, break_step, tensile, path, title="cumulative cracks"):
         ax.legend(loc="upper left", fontsize=8)
     ax.set_title(title)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path, tight=False)
 
 
 def crack_3d(position, time, tensile, path, outline=None, title="broken bonds"):
@@ -228,7 +227,7 @@ def crack_3d(position, time, tensile, path, outline=None, title="broken bonds"):
     if sc is not None:
         fig.colorbar(sc, ax=ax, shrink=0.6, pad=0.1, label="break time [ms]")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path, tight=False)
 
 
 def magnitude_frequency(magnitudes, path, fit=None, dm=0.1, title="AE magnitudes"):
@@ -257,4 +256,4 @@ def magnitude_frequency(magnitudes, path, fit=None, dm=0.1, title="AE magnitudes
     ax.grid(alpha=0.3, which="both")
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path, tight=False)

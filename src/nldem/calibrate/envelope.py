@@ -30,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..io.atomic import atomic_path, atomic_write_text
+from ..io.atomic import atomic_write_text
 from ..io.config import load_config
 from .runs import DemEvaluator, Runner
 
@@ -154,6 +154,8 @@ def _plot(path: Path, res: dict) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from ..plots import save_figure
+
     pts = [(r["confinement"] / 1e6, r["peak_axial_stress"] / 1e6) for r in res["points"]
            if r["peak_axial_stress"] is not None]
     fig, ax = plt.subplots(figsize=(6.4, 4.6), dpi=110)
@@ -188,10 +190,7 @@ def _plot(path: Path, res: dict) -> None:
     ax.set_title(f"strength envelope ({res['particles']} spheres)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
-    fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png")
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def handle_envelope(args) -> int:

@@ -57,6 +57,18 @@ def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
     return 1.0 - A_LIM * mass / (dt * g)
 
 
+@njit(cache=True, inline="always")
+def _trapezoid_work(last, i, g, vx, vy, vz, wx, wy, wz, dt):
+    """½Δt (g_last + g)·(v, ω) [J]: the work over the step of a force/torque g (6-tuple: force
+    [N], torque [N m]) whose last value is row i of ``last``; then row i becomes g."""
+    work = 0.5 * dt * ((last[i, 0] + g[0]) * vx + (last[i, 1] + g[1]) * vy
+                       + (last[i, 2] + g[2]) * vz + (last[i, 3] + g[3]) * wx
+                       + (last[i, 4] + g[4]) * wy + (last[i, 5] + g[5]) * wz)
+    for c in range(6):
+        last[i, c] = g[c]
+    return work
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def symplectic_euler(P, dt, alpha, gravity):
     """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
@@ -111,16 +123,9 @@ def symplectic_euler(P, dt, alpha, gravity):
             hy = m[i] * (v_fixed[i, 1] - vy) / dt - fy
             hz = m[i] * (v_fixed[i, 2] - vz) / dt - fz
             gx, gy, gz = -inertia[i] * wx / dt - tx, -inertia[i] * wy / dt - ty, -inertia[i] * wz / dt - tz
-            w_body[i] += 0.5 * dt * ((f_imp[i, 0] + hx) * vx + (f_imp[i, 1] + hy) * vy
-                                     + (f_imp[i, 2] + hz) * vz + (f_imp[i, 3] + gx) * wx
-                                     + (f_imp[i, 4] + gy) * wy + (f_imp[i, 5] + gz) * wz)
+            w_body[i] += _trapezoid_work(f_imp, i, (hx, hy, hz, gx, gy, gz), vx, vy, vz, wx, wy,
+                                         wz, dt)
             w_body[i] += m[i] * (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt
-            f_imp[i, 0] = hx
-            f_imp[i, 1] = hy
-            f_imp[i, 2] = hz
-            f_imp[i, 3] = gx
-            f_imp[i, 4] = gy
-            f_imp[i, 5] = gz
             for c in range(6):
                 f_loc[i, c] = 0.0
             for c in range(3):
@@ -147,30 +152,13 @@ def symplectic_euler(P, dt, alpha, gravity):
                                 tr * rmat[i, 3], tr * rmat[i, 4], tr * rmat[i, 5], tx, ty, tz)
         # energy of the forces added here, over this step's displacement v Δt
         vx, vy, vz, wx, wy, wz = v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2]
-        loc0, loc1, loc2 = fx - f0x, fy - f0y, fz - f0z
-        loc3, loc4, loc5 = tx - t0x, ty - t0y, tz - t0z
-        imp0, imp1, imp2 = m[i] * ax - fx, m[i] * ay - fy, m[i] * az - fz
-        imp3, imp4, imp5 = inertia[i] * bx - tx, inertia[i] * by - ty, inertia[i] * bz - tz
         if alpha != 0.0:  # (without local damping f_loc stays zero)
-            d_local[i] -= 0.5 * dt * ((f_loc[i, 0] + loc0) * vx + (f_loc[i, 1] + loc1) * vy
-                                      + (f_loc[i, 2] + loc2) * vz + (f_loc[i, 3] + loc3) * wx
-                                      + (f_loc[i, 4] + loc4) * wy + (f_loc[i, 5] + loc5) * wz)
-            f_loc[i, 0] = loc0
-            f_loc[i, 1] = loc1
-            f_loc[i, 2] = loc2
-            f_loc[i, 3] = loc3
-            f_loc[i, 4] = loc4
-            f_loc[i, 5] = loc5
-        d_viscous[i] -= 0.5 * dt * ((f_imp[i, 0] + imp0) * vx + (f_imp[i, 1] + imp1) * vy
-                                    + (f_imp[i, 2] + imp2) * vz + (f_imp[i, 3] + imp3) * wx
-                                    + (f_imp[i, 4] + imp4) * wy + (f_imp[i, 5] + imp5) * wz)
+            d_local[i] -= _trapezoid_work(f_loc, i, (fx - f0x, fy - f0y, fz - f0z, tx - t0x,
+                                                     ty - t0y, tz - t0z), vx, vy, vz, wx, wy, wz, dt)
+        d_viscous[i] -= _trapezoid_work(f_imp, i, (m[i] * ax - fx, m[i] * ay - fy, m[i] * az - fz,
+                                                   inertia[i] * bx - tx, inertia[i] * by - ty,
+                                                   inertia[i] * bz - tz), vx, vy, vz, wx, wy, wz, dt)
         w_body[i] += m[i] * (gravity[0] * vx + gravity[1] * vy + gravity[2] * vz) * dt
-        f_imp[i, 0] = imp0
-        f_imp[i, 1] = imp1
-        f_imp[i, 2] = imp2
-        f_imp[i, 3] = imp3
-        f_imp[i, 4] = imp4
-        f_imp[i, 5] = imp5
         v[i, 0] += ax * dt
         v[i, 1] += ay * dt
         v[i, 2] += az * dt

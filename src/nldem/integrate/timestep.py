@@ -83,7 +83,7 @@ def power_time_step(sim, iters: int = 60, seed: int = 0, non_local: bool = False
     it was (the kernels work on copies)."""
     import copy
 
-    from ..assembly._kernels import gather
+    from ..assembly._kernels import finish_stress, gather
     from ..bonds._kernels import bond_forces
     from ..material import GAMMA, POISSON_ON, SHEAR_ON
     from ..walls._kernels import wall_forces
@@ -105,6 +105,19 @@ def power_time_step(sim, iters: int = 60, seed: int = 0, non_local: bool = False
     rng = np.random.default_rng(seed)
     u = rng.normal(size=(p.n, 3)) / np.sqrt(m)
     th = rng.normal(size=(p.n, 3)) / np.sqrt(inertia)
+    # the wall forces of the reference position (at rest), removed from each trial's: once
+    f_ref = np.zeros((p.n, 3))
+    t_ref = np.zeros((p.n, 3))
+    if len(w):
+        p2 = copy.deepcopy(p)
+        p2.v[:] = 0.0
+        p2.w[:] = 0.0
+        p2.f[:] = 0.0
+        p2.t[:] = 0.0
+        w2 = copy.deepcopy(w)
+        w2.history[:] = 0.0
+        wall_forces(p2.kernel(), w2.kernel(), law, dt)
+        f_ref, t_ref = p2.f, p2.t
     lam = 0.0
     scale = 1e-9 * float(np.mean(p.r))
     for _ in range(iters):
@@ -125,8 +138,6 @@ def power_time_step(sim, iters: int = 60, seed: int = 0, non_local: bool = False
         bond_forces(P, B, law, dt)
         gather(P, B, True)
         if non_local:  # the tensors of these forces, then the law with its non-local terms
-            from ..assembly._kernels import finish_stress
-
             finish_stress(P, sim.max_magnitude)
             b.ft[:] = 0.0
             b.moment[:] = 0.0
@@ -136,19 +147,7 @@ def power_time_step(sim, iters: int = 60, seed: int = 0, non_local: bool = False
         if len(w):
             # only the elastic wall force: remove the rest-overlap force of the reference state
             wall_forces(P, w.kernel(), law, dt)
-        ku, kth = -p.f, -p.t  # K·(u, θ)
-        if len(w):  # subtract the wall forces of the reference position
-            p2 = copy.deepcopy(p)
-            p2.x[:] = x0
-            p2.v[:] = 0.0
-            p2.w[:] = 0.0
-            p2.f[:] = 0.0
-            p2.t[:] = 0.0
-            w2 = copy.deepcopy(w)
-            w2.history[:] = 0.0
-            wall_forces(p2.kernel(), w2.kernel(), law, dt)
-            ku = ku + p2.f
-            kth = kth + p2.t
+        ku, kth = f_ref - p.f, t_ref - p.t  # K·(u, θ)
         num = np.sum(u * ku) + np.sum(th * kth)
         den = np.sum(m * u * u) + np.sum(inertia * th * th)
         lam = max(lam, num / den)

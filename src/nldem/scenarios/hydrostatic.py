@@ -73,7 +73,7 @@ class Hydrostatic(ConfinedStage, Scenario):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ..io.atomic import atomic_path
+        from ..plots import save_figure
 
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
         t = history["time"] * 1e3
@@ -85,7 +85,4 @@ class Hydrostatic(ConfinedStage, Scenario):
         ax.set_title(f"hydrostatic: K = {self.p_target / max(history['volumetric_strain'][-1], 1e-300) / 1e9:.1f} GPa")
         ax.grid(alpha=0.3)
         ax.legend(loc="best")
-        fig.tight_layout()
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png")
-        plt.close(fig)
+        save_figure(fig, path)

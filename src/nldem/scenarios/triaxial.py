@@ -18,7 +18,6 @@ import math
 
 import numpy as np
 
-from ..errors import ConfigError
 from .confined import ConfinedStage
 from .cycles import Cycles, check_cycles
 from .loadtest import LoadTest, linear_fit
@@ -105,7 +104,7 @@ class Triaxial(ConfinedStage, LoadTest):
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
 
-        from ..io.atomic import atomic_path
+        from ..plots import save_figure
 
         st = history["stage"] == 1
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
@@ -123,8 +122,5 @@ class Triaxial(ConfinedStage, LoadTest):
         h1, l1 = ax.get_legend_handles_labels()
         h2, l2 = ax2.get_legend_handles_labels()
         ax.legend(h1 + h2, l1 + l2, loc="best")
-        fig.tight_layout()
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png")
-        plt.close(fig)
+        save_figure(fig, path)
         self.damage_plot(sim, path.with_name("triaxial_damage.png"), normal_axis=1)
