@@ -3,8 +3,10 @@ message about damping (not retried at a smaller step), a damped one and the unda
 finish with the right modulus, and the config check warns before the run."""
 import json
 
+import numpy as np
 import pytest
 
+from nldem.checkpoint import load_checkpoint
 from nldem.errors import EnergyCreationError
 from nldem.io.config import load_config
 from nldem.scenarios.runner import run
@@ -22,6 +24,20 @@ def test_undamped_non_local_law_stops_with_a_message_about_damping(tmp_path):
     assert "contact.restitution = 1" in msg and "smaller time step does not help" in msg
     summ = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summ["complete"] is False and "restarts" not in summ  # not retried at a smaller step
+
+
+def test_instability_keeps_the_last_periodic_checkpoint_and_no_state_copy(tmp_path):
+    # issue 19: the runner no longer holds an in-memory copy of the state for the instability
+    # checkpoint; what is left on disk is the last periodic checkpoint, written after checks that
+    # passed: earlier than the stop and with a finite, resumable state
+    with pytest.raises(EnergyCreationError):
+        run("elastic", SMALL + ["contact.restitution=1.0"], out_dir=tmp_path / "c", quiet=True,
+            checkpoint_every=1e-9)
+    summ = json.loads((tmp_path / "c" / "summary.json").read_text())
+    meta, arrays = load_checkpoint(tmp_path / "c" / "checkpoint.npz")
+    assert 0 < meta["step"] < summ["steps"]
+    assert np.isfinite(arrays["p_x"]).all() and np.isfinite(arrays["p_v"]).all()
+    assert len(arrays["h_time"]) == meta["step"] // 10  # a row every 10 steps, to its own step
 
 
 @pytest.mark.parametrize("over,e_gpa,nu", [

@@ -458,19 +458,20 @@ def _record(st: _RunState, t0: float) -> dict:
     return row
 
 
-def _check(st: _RunState, good: dict | None, ckpt: Path, t0: float) -> None:
-    """Run the instability checks; on failure write a checkpoint of the last good state (if
-    any) and a partial summary, then re-raise the InstabilityError (those writes are best
-    effort: the instability is the message)."""
+def _check(st: _RunState, t0: float) -> None:
+    """Run the instability checks; on failure write a partial summary and re-raise the
+    InstabilityError (best effort: the instability is the message).
+
+    The checkpoint left in the folder, if any, is the last periodic one (``checkpoint_every``):
+    it was written after checks that passed, so it holds a good state. The runner keeps no
+    in-memory copy of the state for this (that copy doubled the state's memory, issue 19); a
+    run without periodic checkpoints is retried from its start anyway."""
     from ..errors import InstabilityError
 
     try:
         st.monitor.check(st.sim)
     except InstabilityError:
         try:
-            if good is not None:
-                _restore_state(st.sim, good)
-                _save(st, ckpt, {c: v[:good["nrows"]] for c, v in st.rows.items()})
             _partial_summary(st, "instability", time.perf_counter() - t0)
         except OSError:
             pass
@@ -498,16 +499,13 @@ def _loop(st: _RunState, checkpoint_every, stop_after_steps, signals, history_ev
     ckpt = st.out / "checkpoint.npz"
     t_max = scen.max_time()
     max_steps = st.cfg["solver"]["max_steps"] or np.iinfo(np.int64).max
-    good = None  # in-memory copy of the last state that passed the checks
     t0 = st.t0 = time.perf_counter()
     t_ckpt = t_hist = t0
     while True:
         row = _record(st, t0)
-        _check(st, good, ckpt, t0)
+        _check(st, t0)
         st.done = bool(scen.should_stop(sim, st.rows) or sim.time >= t_max
                        or sim.step_count >= max_steps)
-        if sim.step_count % (100 * every) < every:
-            good = _copy_state(sim, len(st.rows[scen.history_columns[0]]))
         if st.frame_every and sim.step_count % st.frame_every < every:
             write_frame(st.vtk, sim)
         _show_progress(st, row)
@@ -579,34 +577,3 @@ def _finish(st: _RunState) -> dict:
     write_summary(out / "summary.json", summary)
     _drop_rescue(out)
     return summary
-
-
-def _copy_state(sim, nrows: int) -> dict:
-    """A deep copy of the arrays a restart needs (for "checkpoint of the last good state")."""
-    snap = {"p": {k: a.copy() for k, a in sim.p.arrays().items()},
-            "b": {k: a.copy() for k, a in sim.b.arrays().items()},
-            "w": {k: getattr(sim.walls, k).copy() for k in ("point", "velocity", "displacement",
-                                                              "history", "contact_force")},
-            "scalars": (sim.step_count, sim.time, sim.work), "nrows": nrows}
-    if sim.contacts is not None:
-        c = sim.contacts
-        snap["c"] = (c.i.copy(), c.j.copy(), c.ft.copy(), c.normal.copy(),
-                     None if c.xref is None else c.xref.copy(), c.rebuilds)
-    return snap
-
-
-def _restore_state(sim, snap: dict) -> None:
-    for k, a in snap["p"].items():
-        setattr(sim.p, k, a)
-    for k, a in snap["b"].items():
-        setattr(sim.b, k, a)
-    for k, a in snap["w"].items():
-        setattr(sim.walls, k, a)
-    sim.step_count, sim.time, sim.work = snap["scalars"]
-    if "c" in snap:
-        c = sim.contacts
-        i, j, ft, nrm, xref, reb = snap["c"]
-        c._alloc(i, j)
-        c.ft[:] = ft
-        c.normal[:] = nrm
-        c.xref, c.rebuilds = xref, reb
