@@ -305,3 +305,39 @@ def test_shrink_overlapping_hand_computed():
     ov = out[:-1] + out[1:] - d
     assert np.all(ov <= 0.01 * np.minimum(out[:-1], out[1:]) + 1e-12)
     assert np.all(out <= r) and np.all(out > 0.85)
+
+
+# --- the compiled wall projection (issue 19: packing speed) must not change any packing ----------
+@pytest.mark.parametrize("name", ["cylinder", "box", "shear_specimen"])
+def test_compiled_sdf_and_projection_agree_bit_for_bit_with_the_array_code(name):
+    from nldem.packing._kernels import _project_walls_par, _project_walls_ser
+    from nldem.packing.generator import _Walls
+
+    sh = make_shape(name)
+    lo, hi = sh.bounds
+    rng = np.random.default_rng(7)
+    p = lo - 0.1 * (hi - lo) + rng.random((5000, 3)) * 1.2 * (hi - lo)
+    f, prm = sh.sdf_point
+    assert np.array_equal(sh.sdf(p), np.array([f(*q, prm) for q in p]))
+    L = 0.004
+    x0 = (lo + rng.random((4000, 3)) * (hi - lo)) / L
+    v0 = rng.standard_normal((4000, 3))
+    r = 0.5 + rng.random(4000)
+    cand = np.arange(4000)
+    plain = make_shape(name)
+    plain.sdf_point = None  # the array code
+    xa, va = x0.copy(), v0.copy()
+    na = _Walls(plain, L).project(xa, va, r, cand)
+    assert na > 1000  # many spheres were outside and were moved
+    for kernel in (_project_walls_ser, _project_walls_par):
+        xb, vb = x0.copy(), v0.copy()
+        nb = kernel(f, prm, L, xb, vb, r, cand, 4, 1e-4)
+        assert nb == na and np.array_equal(xa, xb) and np.array_equal(va, vb)
+
+
+def test_packing_is_the_same_with_the_compiled_projection():
+    sh = make_shape("shear_specimen")
+    a = pack(sh, 400, seed=5)
+    sh.sdf_point = None
+    b = pack(sh, 400, seed=5)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)

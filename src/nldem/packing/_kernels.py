@@ -235,6 +235,60 @@ def _count_close(x, r, start, nbr, gap_max):
     return z
 
 
+@njit(inline="always")
+def _sdf_scaled(sdf_point, prm, L, px, py, pz):
+    """The packer's normalised SDF, sdf(p L) / L, of one point (as _Walls.sdf)."""
+    return sdf_point(px * L, py * L, pz * L, prm) / L
+
+
+def _project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
+    """Compiled form of ``_Walls.project``, sphere by sphere with the same operations in the same
+    order (so the same result bit for bit): a sphere of ``cand`` whose centre has sdf > -r is moved
+    onto sdf = -r along the SDF's central-difference gradient (step ``h``, normalised) and loses its
+    outward velocity, up to ``iters`` times. Returns the number of projections."""
+    total = 0
+    for k in prange(cand.shape[0]):
+        i = cand[k]
+        for _ in range(iters):
+            px = x[i, 0]
+            py = x[i, 1]
+            pz = x[i, 2]
+            d = _sdf_scaled(sdf_point, prm, L, px, py, pz)
+            if not d > -r[i]:
+                break
+            gx = (_sdf_scaled(sdf_point, prm, L, px + h, py, pz)
+                  - _sdf_scaled(sdf_point, prm, L, px - h, py, pz)) / (2 * h)
+            gy = (_sdf_scaled(sdf_point, prm, L, px, py + h, pz)
+                  - _sdf_scaled(sdf_point, prm, L, px, py - h, pz)) / (2 * h)
+            gz = (_sdf_scaled(sdf_point, prm, L, px, py, pz + h)
+                  - _sdf_scaled(sdf_point, prm, L, px, py, pz - h)) / (2 * h)
+            nrm = np.sqrt(gx * gx + gy * gy + gz * gz)
+            if nrm < 1e-12:
+                gx = 0.0
+                gy = 0.0
+                gz = 0.0
+            else:
+                gx /= nrm
+                gy /= nrm
+                gz /= nrm
+            s = d + r[i]
+            x[i, 0] = px - s * gx
+            x[i, 1] = py - s * gy
+            x[i, 2] = pz - s * gz
+            # numpy's einsum('ij,ij->i') sums the three products in this order: (0 + 2) + 1
+            vn = (v[i, 0] * gx + v[i, 2] * gz) + v[i, 1] * gy
+            if vn > 0.0:
+                v[i, 0] -= vn * gx
+                v[i, 1] -= vn * gy
+                v[i, 2] -= vn * gz
+            else:  # as the array form: v -= max(vn, 0) g, i.e. minus 0 g
+                v[i, 0] -= 0.0 * gx
+                v[i, 1] -= 0.0 * gy
+                v[i, 2] -= 0.0 * gz
+            total += 1
+    return total
+
+
 # Each per-particle kernel exists twice: parallel (prange) and serial (prange acts as range).
 # Small systems use the serial one: on a busy 2-core machine the per-step barrier of a parallel
 # region costs more than the work below ~50k particles. Results are identical either way.
@@ -245,6 +299,8 @@ _fire_move_par = njit(parallel=True, cache=True)(_fire_move)
 _fire_move_ser = njit(cache=True)(_fire_move)
 _count_close_par = njit(parallel=True, cache=True)(_count_close)
 _count_close_ser = njit(cache=True)(_count_close)
+_project_walls_par = njit(parallel=True, cache=True)(_project_walls)
+_project_walls_ser = njit(cache=True)(_project_walls)
 
 
 def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
@@ -260,3 +316,8 @@ def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
 def count_close(x, r, start, nbr, gap_max):
     k = _count_close_par if len(r) >= PAR_MIN else _count_close_ser
     return k(x, r, start, nbr, gap_max)
+
+
+def project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
+    k = _project_walls_par if len(x) >= PAR_MIN else _project_walls_ser
+    return k(sdf_point, prm, L, x, v, r, cand, iters, h)

@@ -153,9 +153,15 @@ class _Walls:
         return g
 
     def project(self, x, v, r, cand, iters=4):
-        """Project spheres cand with sdf > -r onto sdf = -r; remove outward velocity."""
+        """Project spheres cand with sdf > -r onto sdf = -r; remove outward velocity. Shapes with
+        a compiled one-point SDF (``Shape.sdf_point``) run :func:`_kernels.project_walls`, which
+        gives the same result bit for bit as the array code below."""
         if len(cand) == 0:
             return 0
+        if self.shape.sdf_point is not None:
+            f, prm = self.shape.sdf_point
+            return K.project_walls(f, prm, float(self.L), x, v, r, np.asarray(cand, dtype=np.int64),
+                                   int(iters), 1e-4)
         idx = cand
         total = 0
         for _ in range(iters):

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
+from numba import njit
 
 from ..errors import PackingError
 
@@ -31,6 +32,10 @@ class Shape:
     faces: tuple = ()  # ((normal[3], offset), ...) flat faces, outward normals
     borings: Callable | None = None  # sdf of the bored-out volume (for the cleanliness check)
     kwargs: dict | None = None  # keyword arguments that rebuild it with make_shape(name, **kwargs)
+    # optional compiled form of sdf_func for one point, (f, params): f(x, y, z, params) -> float,
+    # an njit function giving bit for bit what sdf_func gives (the packer's wall projection runs
+    # it in a compiled loop; without it the projection falls back to sdf_func on arrays)
+    sdf_point: tuple | None = None
 
     def sdf(self, points) -> np.ndarray:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -109,7 +114,8 @@ def cylinder(diameter=0.1, height=0.2):
 
     faces = ((np.array([0.0, 0.0, 1.0]), 0.5 * h), (np.array([0.0, 0.0, -1.0]), 0.5 * h))
     return Shape("cylinder", sdf, (np.array([-R, -R, -0.5 * h]), np.array([R, R, 0.5 * h])),
-                 math.pi * R * R * h, {"diameter": d, "height": h}, faces)
+                 math.pi * R * R * h, {"diameter": d, "height": h}, faces,
+                 sdf_point=(_cylinder_point, np.array([R, 0.5 * h])))
 
 
 def box(size=(0.022, 0.022, 0.044), size_x=None, size_y=None, size_z=None):
@@ -137,7 +143,8 @@ def box(size=(0.022, 0.022, 0.044), size_x=None, size_y=None, size_z=None):
             n[a] = sgn
             faces.append((n, half[a]))
     return Shape("box", sdf, (-half.copy(), half.copy()), float(np.prod(s)),
-                 {"size_x": s[0], "size_y": s[1], "size_z": s[2]}, tuple(faces))
+                 {"size_x": s[0], "size_y": s[1], "size_z": s[2]}, tuple(faces),
+                 sdf_point=(_box_point, half.copy()))
 
 
 def shear_specimen(diameter=0.150, height=0.080, boring_diameter=0.045, boring_width=0.004, boring_depth=0.010):
@@ -176,8 +183,50 @@ def shear_specimen(diameter=0.150, height=0.080, boring_diameter=0.045, boring_w
     faces = ((np.array([0.0, 0.0, 1.0]), 0.5 * h), (np.array([0.0, 0.0, -1.0]), 0.5 * h))
     params = {"diameter": d, "height": h, "boring_diameter": bd, "boring_width": bw, "boring_depth": bz,
               "ligament": h - 2.0 * bz}
+    prm = np.array([R, 0.5 * h, r0, r1, 0.5 * h - bz, 0.5 * h + big, -0.5 * h - big, -0.5 * h + bz])
     return Shape("shear_specimen", sdf, (np.array([-R, -R, -0.5 * h]), np.array([R, R, 0.5 * h])),
-                 vol, params, faces, borings)
+                 vol, params, faces, borings, sdf_point=(_shear_specimen_point, prm))
+
+
+# Compiled one-point forms of the built-in SDFs (Shape.sdf_point). Each repeats its array
+# version's operations in the same order, with no fast-math, so the two agree bit for bit
+# (tests/test_packing.py checks it on random points); the packer's results do not change.
+@njit(cache=True)
+def _cylinder_point(x, y, z, prm):
+    dq = math.hypot(x, y) - prm[0]
+    dz = abs(z) - prm[1]
+    a = max(dq, 0.0)
+    b = max(dz, 0.0)
+    return math.sqrt(a * a + b * b) + min(max(dq, dz), 0.0)
+
+
+@njit(cache=True)
+def _box_point(x, y, z, half):
+    qx = abs(x) - half[0]
+    qy = abs(y) - half[1]
+    qz = abs(z) - half[2]
+    a = max(qx, 0.0)
+    b = max(qy, 0.0)
+    c = max(qz, 0.0)
+    return math.sqrt(a * a + b * b + c * c) + min(max(max(qx, qy), qz), 0.0)
+
+
+@njit(cache=True)
+def _box2d_point(q, z, r0, r1, z0, z1):
+    dq = abs(q - 0.5 * (r0 + r1)) - 0.5 * (r1 - r0)
+    dz = abs(z - 0.5 * (z0 + z1)) - 0.5 * (z1 - z0)
+    a = max(dq, 0.0)
+    b = max(dz, 0.0)
+    return math.sqrt(a * a + b * b) + min(max(dq, dz), 0.0)
+
+
+@njit(cache=True)
+def _shear_specimen_point(x, y, z, prm):
+    q = math.hypot(x, y)
+    cyl = _cylinder_point(x, y, z, prm)
+    top = _box2d_point(q, z, prm[2], prm[3], prm[4], prm[5])
+    bot = _box2d_point(q, z, prm[2], prm[3], prm[6], prm[7])
+    return max(cyl, -min(top, bot))
 
 
 _REGISTRY: dict[str, Callable[..., Shape]] = {}
