@@ -21,10 +21,14 @@ def save_figure(fig, path, tight: bool = True) -> None:
     plt.close(fig)
 
 
-def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment"):
-    """A curve with optional horizontal lines at the experimental band (lo, hi)."""
+def curve(x, y, xlabel, ylabel, title, path, band=None, band_label="experiment", notes=None):
+    """A curve with optional horizontal lines at the experimental band (lo, hi) and optional
+    ``notes``: (x, y, text) labels at points of the curve (e.g. each unload–reload loop's
+    secant modulus at its top)."""
     fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
     ax.plot(x, y, color="tab:blue", lw=1.6, label="nldem")
+    for nx, ny, text in notes or ():
+        ax.annotate(text, (nx, ny), xytext=(4, 6), textcoords="offset points", fontsize=8)
     if band is not None:
         for k, v in enumerate(band):
             ax.axhline(v, color="tab:red", ls="--", lw=1.0, label=band_label if k == 0 else None)

@@ -289,7 +289,7 @@ SCHEMA: dict[str, Field] = {
     "loading.servo_max_velocity": F(float, 0.5, "m/s", min=0, min_exclusive=True, doc="largest velocity of a servo-controlled plate"),
     "loading.clamp_depth":       F(float, 0.01, "m", min=0, min_exclusive=True, doc="tension: spheres whose surface is within this distance of the specimen's end are clamped to it"),
     "loading.cycles":            F(FloatList(), [], "-", min=0, min_exclusive=True, doc="axial strains (increasing) at which the load is taken down to loading.unload_to of its value and back up (ucs, triaxial); [] = none"),
-    "loading.unload_to":         F(float, 0.3, "-", min=0, max=1, max_exclusive=True, doc="fraction of the load at which an unloading cycle turns back (ucs, triaxial)"),
+    "loading.unload_to":         F(float, 0.3, "-", min=0, min_exclusive=True, max=1, max_exclusive=True, doc="fraction of the load at which an unloading cycle turns back (ucs, triaxial)"),
 
     "experiment.low":            F(float, 0.0, "Pa or N", min=0, doc="lower line of the experimental band drawn in the plot; 0 = none"),
     "experiment.high":           F(float, 0.0, "Pa or N", min=0, doc="upper line of the experimental band drawn in the plot; 0 = none"),

@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..cracks import CRACK_COLUMNS, CrackCounter
+from ..errors import ConfigError
 
 #: energy columns every scenario's history gets after its own (nldem.energy)
 ENERGY_COLUMNS = ("energy_external", "energy_kinetic", "energy_bonds", "energy_contacts",
@@ -30,6 +31,8 @@ ENERGY_COLUMNS = ("energy_external", "energy_kinetic", "energy_bonds", "energy_c
 class Scenario:
     name = "base"
     columns: tuple[str, ...] = ("step", "time")
+    #: whether the scenario runs unload–reload loops (``loading.cycles``: ucs, triaxial)
+    supports_cycles = False
 
     @property
     def history_columns(self) -> tuple[str, ...]:
@@ -40,6 +43,10 @@ class Scenario:
     def __init__(self, cfg):
         self.cfg = cfg
         self.energy_wmax = 0.0  # largest |external work| so far [J]
+        levels = cfg.get("loading", {}).get("cycles", [])
+        if levels and not self.supports_cycles:
+            raise ConfigError(f"loading.cycles = {list(levels)!r}: the {self.name} test has no "
+                              f"unload–reload loops (ucs and triaxial have)")
 
     def history_row(self, sim) -> dict:
         """The scenario's :meth:`record` with the energy budget (ENERGY_COLUMNS) and the crack

@@ -11,11 +11,13 @@ f_ext), so a resumed run finds it again; the exposed spheres are detected again 
 
 Measures (compression positive): the plates' axial stress σ_a = mean plate force / π R̄²
 (R̄ the current mean surface radius of the pressure boundary); the applied pressure Σ radial
-force / (2π R̄ H); the lateral stress −σ_rr, the volume average over all particles of their
-tensors' radial component (by the virial theorem it is what the boundary forces put in, with
-the skin particles taking interior tensors); the mean stress tr(σ̄)/3 of the volume-averaged
-tensor σ̄ = Σ V_i σ_i / Σ V_i; the strains ε_zz, ε_rr of the middle half of the height (as in
-``elastic``) and ε_v = −(ε_zz + 2 ε_rr).
+force / (2π R̄ H); the volume-averaged particle tensor σ̄ over the current volume the membrane
+encloses, the membrane force a contact of its owners acting on the surface its area was
+measured on (:func:`nldem.scenarios.pressure.mean_stress_tensor`): its mean stress tr(σ̄)/3,
+its lateral stress −½(σ̄_xx + σ̄_yy) (by the virial theorem, at rest, p plus the plates'
+friction share, reported as ``lateral_stress_plates``), the same over the middle half of the
+height; the law's tensors' mean stress; the strains ε_zz, ε_rr of the middle half of the height
+(about the current axis, :func:`strain_about_axis`) and ε_v = −(ε_zz + 2 ε_rr).
 """
 from __future__ import annotations
 
@@ -24,10 +26,28 @@ import math
 import numpy as np
 
 from .base import plates_z
-from .elastic import axial_and_radial_strain
-from .pressure import (LateralPressure, check_ramp, law_stress_tensor, mean_stress_tensor,
-                       radial_stress)
+from .pressure import (LateralPressure, check_ramp, law_stress_tensor, lateral_stress,
+                       mean_stress_tensor, plate_lateral_stress)
 from .servo import PlateServo, servo_gain
+
+
+def strain_about_axis(x0, x, mid):
+    """(ε_zz, ε_rr) of the particles ``mid`` (mask) by least squares, as
+    :func:`nldem.scenarios.elastic.axial_and_radial_strain` but free of rigid motions about
+    the axis: u_r = ρ − ρ₀, each particle's distance from the current axis (the mean x, y of
+    ``mid``) less its initial one, and ε_rr = Σ u_r ρ₀ / Σ ρ₀². Nothing but the plates'
+    friction holds a specimen sideways or against a spin about its axis, and with the default
+    bond law (``bonds.shear_torque = false``: the non-local shear force without its couple)
+    the internal forces carry a net torque about the axis, so between frictionless plates the
+    specimen turns (0.06 rad by the peak of a 1,000-sphere test at 0.2 m/s): a displacement fit
+    through the initial axis would read that as a radial strain."""
+    z0 = x0[mid, 2]
+    ezz = np.polyfit(z0, x[mid, 2] - z0, 1)[0]
+    c0 = x0[mid, :2] - x0[mid, :2].mean(axis=0)
+    c = x[mid, :2] - x[mid, :2].mean(axis=0)
+    rho0 = np.hypot(c0[:, 0], c0[:, 1])
+    ur = np.hypot(c[:, 0], c[:, 1]) - rho0
+    return float(ezz), float(np.sum(ur * rho0) / np.sum(rho0 ** 2))
 
 
 class ConfinedStage:
@@ -62,6 +82,17 @@ class ConfinedStage:
         self.ff_compliance = 0.5 * self.length * (1 - 2 * m["poisson_ratio"]) / m["young_modulus"]
         self._rows_confined = 0
 
+    @property
+    def boundary_state(self):
+        """The pressure boundary's surface for the checkpoint (``SCENARIO_STATE``)."""
+        b = getattr(self, "boundary", None)
+        return b.state if b is not None else None
+
+    @boundary_state.setter
+    def boundary_state(self, d) -> None:
+        if d is not None and getattr(self, "boundary", None) is not None:
+            self.boundary.state = d
+
     def area(self) -> float:
         """The current cross-section π R̄² [m²]."""
         return math.pi * self.boundary.radius ** 2
@@ -91,15 +122,16 @@ class ConfinedStage:
 
     def confined_measures(self, sim) -> dict:
         """The stage's history entries (module docstring)."""
-        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
+        ezz, err = strain_about_axis(sim.p.x0, sim.p.x, self._mid(sim))
         sig = mean_stress_tensor(sim, self.boundary)
         law = law_stress_tensor(sim)
         disp = sim.walls.displacement
         return {"axial_stress": self.servo.stress(sim, self.area()),
                 "pressure": self.boundary.pressure(sim.time),
                 "pressure_applied": self.boundary.applied(sim),
-                "lateral_stress": -radial_stress(sim, self.boundary),
-                "lateral_stress_mid": -radial_stress(sim, self.boundary, self._mid(sim)),
+                "lateral_stress": -lateral_stress(sim, self.boundary),
+                "lateral_stress_plates": -plate_lateral_stress(sim, self.boundary),
+                "lateral_stress_mid": -lateral_stress(sim, self.boundary, self._mid(sim)),
                 "mean_stress": -float(np.trace(sig)) / 3.0,
                 "mean_stress_law": -float(np.trace(law)) / 3.0,
                 "plate_strain": (disp[0, 2] - disp[1, 2]) / self.length,

@@ -18,7 +18,7 @@ from .confined import ConfinedStage
 
 class Hydrostatic(ConfinedStage, Scenario):
     name = "hydrostatic"
-    columns = ("step", "time", "pressure", "pressure_applied", "axial_stress", "lateral_stress", "lateral_stress_mid",
+    columns = ("step", "time", "pressure", "pressure_applied", "axial_stress", "lateral_stress", "lateral_stress_plates", "lateral_stress_mid",
                "mean_stress", "mean_stress_law", "plate_strain", "axial_strain_mid", "radial_strain_mid",
                "volumetric_strain", "surface_spheres", "broken_bonds", "kinetic_energy")
 
@@ -52,7 +52,8 @@ class Hydrostatic(ConfinedStage, Scenario):
         m = self.cfg["material"]
         e, nu = m["young_modulus"], m["poisson_ratio"]
         last = {c: float(history[c][-1]) for c in ("mean_stress", "mean_stress_law", "axial_stress",
-                                                   "lateral_stress", "volumetric_strain",
+                                                   "lateral_stress", "lateral_stress_plates",
+                                                   "volumetric_strain",
                                                    "pressure_applied")}
         p = self.p_target
         k = p / last["volumetric_strain"] if last["volumetric_strain"] > 0 else float("nan")
@@ -61,6 +62,7 @@ class Hydrostatic(ConfinedStage, Scenario):
                 "mean_stress_ratio": last["mean_stress"] / p,
                 "mean_stress_law": last["mean_stress_law"],
                 "axial_stress": last["axial_stress"], "lateral_stress": last["lateral_stress"],
+                "lateral_stress_plates": last["lateral_stress_plates"],
                 "pressure_applied": last["pressure_applied"],
                 "volumetric_strain": last["volumetric_strain"], "bulk_modulus": k,
                 "bulk_modulus_input": k_in, "bulk_modulus_ratio": k / k_in,
@@ -78,7 +80,7 @@ class Hydrostatic(ConfinedStage, Scenario):
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
         t = history["time"] * 1e3
         for c, lab in (("pressure", "target p(t)"), ("axial_stress", "plates σ_a"),
-                       ("lateral_stress", "particles −σ_rr"), ("mean_stress", "particles −tr σ/3")):
+                       ("lateral_stress", "particles −½(σ_xx + σ_yy)"), ("mean_stress", "particles −tr σ/3")):
             ax.plot(t, history[c] / 1e6, label=lab, lw=1.3)
         ax.set_xlabel("time [ms]")
         ax.set_ylabel("stress [MPa]")

@@ -17,7 +17,15 @@ the initial axis: R_k is the nominal surface moved out by that sphere's radial d
 Σ a_k = 2π R̄ H, the current lateral area of a barrel of mean radius R̄ (a bulge makes its cells
 larger; the area of empty cells, rare at one diameter per cell, is shared out among the occupied
 ones). The force on it is F_k = −p(t) a_k n_k, applied at its centre through ``sim.p.f_ext``
-(its work is external work of the energy budget).
+(its work is external work of the energy budget), less its area's share a_k/Σa of the small
+resultant Σ F_k that the discrete cells leave (a uniform pressure on a closed surface has none;
+between frictionless plates that resultant would push the specimen sideways).
+
+The stress measures (:func:`mean_stress_tensor`) take the cell's force to act where its area
+was measured, on the nominal surface moved with the owner (radius R_k), over the volume that
+surface encloses: the particle volumes tile the nominal cylinder, so force, lever and volume
+refer to one surface, and an elastic cylinder under p reads −p I (a lever to the owner's outer
+point, 3–5% of R₀ inside that surface on average, read 4% low).
 
 Why binning rather than a convex hull or an alpha shape (scipy.spatial): a hull skips every
 sphere in a concavity (a crack mouth, the waist of a barrel), and its facet areas must be shared
@@ -29,7 +37,8 @@ as a rubber membrane bridges it.
 
 How often: the owners and areas are found again every ``loading.surface_every`` history rows
 (and at the first row); the magnitude p(t) and the normals of the owners are refreshed at every
-history row (``output.history_every`` steps). In between the forces are constant.
+history row (``output.history_every`` steps). In between the forces are constant. A checkpoint
+keeps the surface in force (:attr:`LateralPressure.state`).
 
 Ramp: p(t) = p · s(t/T), s(τ) = τ²(3 − 2τ) for 0 ≤ τ ≤ 1 (smoothstep: zero rate at both ends,
 no shock), 1 after; T = ``loading.confinement_ramp``. A ramp shorter than
@@ -93,9 +102,34 @@ class LateralPressure:
         self.areas = None
         self.normals = None
         self.lateral_area = 0.0
+        self.levers = None
         self.radius = 0.5 * self.diameter
         self.height = 0.0
         self.empty_cells = 0
+
+    #: what :attr:`state` keeps: the surface of the last detection and the row counter
+    _STATE = ("_rows", "cell", "lateral_area", "radius", "height", "empty_cells", "n_theta",
+              "n_z", "share")
+    _ARRAYS = ("owners", "areas", "levers", "rho0")
+
+    @property
+    def state(self) -> dict:
+        """The surface in force (JSON types) for a checkpoint, so that a resumed run applies the
+        same forces and detects the surface again at the same rows as an uninterrupted one."""
+        d = {k: getattr(self, k, None) for k in self._STATE}
+        for k in self._ARRAYS:
+            a = getattr(self, k, None)
+            d[k] = None if a is None else a.tolist()
+        return d
+
+    @state.setter
+    def state(self, d: dict) -> None:
+        for k in self._STATE:
+            setattr(self, k, d[k])
+        for k in self._ARRAYS:
+            a = d[k]
+            setattr(self, k, None if a is None else
+                    np.asarray(a, dtype=np.int64 if k == "owners" else np.float64))
 
     def pressure(self, t: float) -> float:
         """p(t) [Pa] of the ramp."""
@@ -131,7 +165,12 @@ class LateralPressure:
         self.empty_cells = ncell - len(own)
         rk = 0.5 * self.diameter + (rho[own] - rho0[own])
         self.owners = own
-        self.areas = (2 * math.pi / nth) * (h / nz) * rk * (ncell / len(own))
+        # the lever from an owner's centre to the nominal surface it carries, R_k − ρ_k =
+        # R₀ − ρ₀_k along e_r: where the cell's force p·a_k acts (the measure, module docstring)
+        self.levers = rk - rho[own]
+        self.rho0 = rho0[own]
+        self.share = ncell / len(own)
+        self.areas = (2 * math.pi / nth) * (h / nz) * rk * self.share
         self.height = h
         self.radius = float(np.mean(rk))
         self.lateral_area = float(np.sum(self.areas))
@@ -152,8 +191,13 @@ class LateralPressure:
         nrm[:, 1] = d[:, 1] / rho
         self.normals = nrm
         pt = self.pressure(sim.time)
+        f = -pt * self.areas[:, None] * nrm
+        # a uniform pressure on a closed surface has no resultant; the cells' forces at the
+        # owners' angles leave a small one (1e-4–1e-3 of p × area), which would drive the
+        # specimen sideways between frictionless plates: take it off, per unit area
+        f[:, :2] -= np.sum(f[:, :2], axis=0) * (self.areas / np.sum(self.areas))[:, None]
         p.f_ext[:] = 0.0
-        p.f_ext[self.owners] = -pt * self.areas[:, None] * nrm
+        p.f_ext[self.owners] = f
         return pt
 
     def applied(self, sim) -> float:
@@ -165,32 +209,106 @@ class LateralPressure:
         radial = -np.sum(f[:, 0] * self.normals[:, 0] + f[:, 1] * self.normals[:, 1])
         return float(radial / (2 * math.pi * self.radius * self.height))
 
+    def volume(self, sim) -> float:
+        """The current volume [m³] enclosed by the surface the pressure acts on: the owners'
+        cells, each with its current radius R_k = R₀ + ρ_k − ρ₀_k, over the current height H
+        (lowest to highest sphere surface): V = Σ_k ½ R_k² Δθ (H/n_z) · n_cells/n_occupied.
+        For a cylinder of radius R₀: π R₀² H."""
+        if self.owners is None:
+            return float(np.sum(sim.p.volume))
+        p = sim.p
+        d = p.x[self.owners, :2] - p.x[:, :2].mean(axis=0)
+        rk = 0.5 * self.diameter + np.hypot(d[:, 0], d[:, 1]) - self.rho0
+        h = float(np.max(p.x[:, 2] + p.r) - np.min(p.x[:, 2] - p.r))
+        return float(0.5 * np.sum(rk * rk) * (2 * math.pi / self.n_theta) * (h / self.n_z)
+                     * self.share)
+
 
 def _sym(a):
     return 0.5 * (a + np.swapaxes(a, -1, -2))
 
 
+def membrane_moment(sim, boundary) -> np.ndarray:
+    """Σ_k F_k ⊗ l_k [N m] of the pressure forces, [3, 3] (symmetric): the force F_k = −p a_k n_k
+    of cell k acts on the surface it was measured on, the nominal surface moved with the owner
+    (radius R_k), so its lever from the owner's centre is l_k = (R_k − ρ_k) n_k = (R₀ − ρ₀_k) n_k
+    — not the sphere's outer point r_k n_k, which lies on average 3–5% of R₀ inside that surface
+    (the roughness of the skin). For the sphere the two are the same load (a radial force
+    through its centre); for the stress the lever is what counts."""
+    p = sim.p
+    if boundary is None or boundary.owners is None:
+        return np.zeros((3, 3))
+    f = p.f_ext[boundary.owners]
+    lev = boundary.levers[:, None] * boundary.normals
+    return _sym(np.einsum("ij,ik->jk", f, lev))
+
+
 def mean_stress_tensor(sim, boundary=None) -> np.ndarray:
     """The volume average of the particles' own stress tensors (seed Eq. 1: σ_i =
-    (1/V_i) Σ_c F_c ⊗ l_c over every contact of i, the membrane of ``boundary`` being one:
-    its force F_k = −p a_k n_k at the sphere's surface point, lever l = r_k n_k), [3, 3] [Pa],
-    positive in tension:
+    (1/V_i) Σ_c F_c ⊗ l_c over every contact of i, the membrane of ``boundary`` being one,
+    :func:`membrane_moment`), [3, 3] [Pa], positive in tension, over the current volume V the
+    membrane encloses (:meth:`LateralPressure.volume`; Σ V_i without a boundary):
 
-        σ̄ = [Σ_i sym(Σ_c F_c ⊗ l_c)_i + Σ_k sym(F_k ⊗ r_k n_k)] / Σ_i V_i.
+        σ̄ = [Σ_i sym(Σ_c F_c ⊗ l_c)_i + Σ_k sym(F_k ⊗ (R₀ − ρ₀_k) n_k)] / V.
 
-    By the virial theorem this is, at rest, −(1/V) Σ x ⊗ F over the boundary forces at their
-    points of action (the plates' at the sphere surfaces, the pressure's at the owners' outer
-    points): −p I for a pressure p all round. The tensors the law uses (``sim.p.sigma``) differ
-    on the skin, whose particles take an interior neighbour's (see :func:`law_stress_tensor`).
-    ``sim.p.sraw`` holds Σ F ⊗ l of the last step, walls included."""
+    The internal levers add up to the branch vector of each pair, so by the virial theorem this
+    is, at rest, (1/V) Σ x ⊗ F over the boundary forces at their points of action (the plates'
+    on the plate planes, the pressure's on the surface its areas were measured on): −p I for a
+    pressure p all round on frictionless plates. The particle volumes (``bonds.area =
+    "consistent"``) tile the nominal cylinder π R₀² H; the pressure acts over that cylinder's
+    current surface, so force, lever and volume refer to one surface. The tensors the law uses
+    (``sim.p.sigma``) differ on the skin, whose particles take an interior neighbour's (see
+    :func:`law_stress_tensor`). ``sim.p.sraw`` holds Σ F ⊗ l of the last step, walls
+    included."""
     p = sim.p
-    tot = _sym(p.sraw).sum(axis=0)
+    tot = _sym(p.sraw).sum(axis=0) + membrane_moment(sim, boundary)
+    vol = boundary.volume(sim) if boundary is not None else float(np.sum(p.volume))
+    return tot / vol
+
+
+def lateral_stress(sim, boundary=None, mask=None) -> float:
+    """½(σ̄_xx + σ̄_yy) [Pa] of the volume-averaged particle tensor (positive in tension), the
+    membrane a contact of its owners as in :func:`mean_stress_tensor`: the average of
+    ½(σ_rr + σ_θθ). Over the whole specimen the virial ties it to the boundary forces: at rest
+    it is −p (the membrane's share, exactly, for a surface of uniform radius) plus the plates'
+    share :func:`plate_lateral_stress`, whatever the cracks inside. ``mask``: only those
+    particles and the membrane forces on them, over their share of the current volume
+    (Σ_sel V_i · V/Σ V_i), e.g. the middle half of the height: there the shear tractions
+    across the two cuts (the plates' friction carried in) enter as well.
+
+    Not the per-particle radial projection Σ_i e_r·σ_i·e_r V_i: the membrane moment is radial,
+    so it loads the owners' σ_rr alone and the skin layer's hoop equilibrium goes through the
+    internal contacts; that split is a property of the skin, not of the specimen (it reads
+    +8% radial and −8% hoop on an elastic 1,000-sphere cylinder under p), and only the sum
+    σ_rr + σ_θθ is fixed by the boundary."""
+    p = sim.p
+    if mask is None:
+        s = mean_stress_tensor(sim, boundary)
+        return 0.5 * float(s[0, 0] + s[1, 1])
+    sel = np.asarray(mask, dtype=bool)
+    tot = float(np.sum(p.sraw[sel, 0, 0] + p.sraw[sel, 1, 1]))
+    vol = float(np.sum(p.volume[sel]))
     if boundary is not None and boundary.owners is not None:
-        own = boundary.owners
-        f = p.f_ext[own]
-        lev = p.r[own, None] * boundary.normals
-        tot = tot + _sym(np.einsum("ij,ik->jk", f, lev))
-    return tot / np.sum(p.volume)
+        keep = sel[boundary.owners]
+        own = boundary.owners[keep]
+        tot += float(np.sum(boundary.levers[keep] * np.einsum("ij,ij->i", p.f_ext[own],
+                                                                boundary.normals[keep])))
+        vol *= boundary.volume(sim) / float(np.sum(p.volume))
+    return 0.5 * tot / vol
+
+
+def plate_lateral_stress(sim, boundary=None) -> float:
+    """The plates' share of :func:`lateral_stress` [Pa] (positive in tension):
+    ½ Σ_i Σ_walls (x_c − axis)_⊥ · F_⊥ / V over the plate contacts (x_c the contact point on
+    the plate, F the elastic force of the plate on the particle): zero for frictionless
+    plates; with friction, the plates' restraint of the ends' radial motion (the end
+    confinement of a real test with unlubricated platens)."""
+    p = sim.p
+    fw = sim.walls.elastic_force  # [n, nw, 3], wall on particle
+    d = p.x[:, :2] - p.x[:, :2].mean(axis=0)
+    m = float(np.sum(d[:, None, 0] * fw[:, :, 0] + d[:, None, 1] * fw[:, :, 1]))
+    vol = boundary.volume(sim) if boundary is not None else float(np.sum(p.volume))
+    return 0.5 * m / vol
 
 
 def law_stress_tensor(sim, mask=None) -> np.ndarray:
@@ -200,28 +318,3 @@ def law_stress_tensor(sim, mask=None) -> np.ndarray:
     v = p.volume if mask is None else p.volume[mask]
     s = p.sigma if mask is None else p.sigma[mask]
     return np.einsum("i,ijk->jk", v, s) / np.sum(v)
-
-
-def radial_stress(sim, boundary=None, mask=None) -> float:
-    """The volume-averaged radial stress σ_rr [Pa] (positive in tension) of the particles' own
-    tensors, as :func:`mean_stress_tensor` (the membrane a contact of its owners): each
-    particle's tensor projected on its own radial direction e_r about the current axis,
-    [Σ_i e_r·sym(Σ F⊗l)_i·e_r + Σ_k r_k F_k·n_k] / Σ V_i (a particle on the axis takes
-    ½(σ_xx + σ_yy)). ``mask``: only those particles (and the membrane forces on them), e.g. the
-    middle half of the height, away from the plates' friction."""
-    p = sim.p
-    sel = np.ones(p.n, dtype=bool) if mask is None else np.asarray(mask, dtype=bool)
-    d = p.x[:, :2] - p.x[:, :2].mean(axis=0)
-    rho = np.hypot(d[:, 0], d[:, 1])
-    s = _sym(p.sraw)
-    srr = 0.5 * (s[:, 0, 0] + s[:, 1, 1])
-    ok = rho > 1e-12
-    c, sn = d[ok, 0] / rho[ok], d[ok, 1] / rho[ok]
-    srr[ok] = c * c * s[ok, 0, 0] + 2 * c * sn * s[ok, 0, 1] + sn * sn * s[ok, 1, 1]
-    tot = float(np.sum(srr[sel]))
-    if boundary is not None and boundary.owners is not None:
-        keep = sel[boundary.owners]
-        own = boundary.owners[keep]
-        tot += float(np.sum(p.r[own] * np.einsum("ij,ij->i", p.f_ext[own],
-                                                     boundary.normals[keep])))
-    return tot / float(np.sum(p.volume[sel]))

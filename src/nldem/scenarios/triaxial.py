@@ -7,8 +7,12 @@ deviatoric stress.
 Measured (compression positive): σ1 = the plates' axial stress (mean plate force / π R̄²), the
 deviatoric stress q = σ1 − p, the axial strain ε_a = plate approach / L₀ (from the start of the
 test: the isotropic stage's p(1 − 2ν)/E is in it), ε_rr of the middle half of the height, the
-volumetric strain ε_v = −(ε_zz + 2ε_rr) of the same particles, the lateral stress −σ_rr of the
-particle tensors (volume average) and the applied pressure. The peak is the largest q after
+volumetric strain ε_v = −(ε_zz + 2ε_rr) of the same particles, the lateral stress
+−½(σ̄_xx + σ̄_yy) of the volume-averaged particle tensor with the plates' friction share of it
+(:mod:`nldem.scenarios.confined`) and the applied pressure. ``lateral_stress_max_error``: the
+largest |lateral − plates' share − p| / p up to the peak (the confinement the membrane holds,
+as the particles carry it); ``lateral_stress_max_error_total`` the same with the plates' share
+(the end confinement of plates with friction) in. The peak is the largest q after
 the isotropic stage; ``peak_axial_stress`` = σ1 there (a point of the strength envelope σ1(σ3)).
 Optional unload–reload loops: :mod:`nldem.scenarios.cycles`.
 """
@@ -19,17 +23,18 @@ import math
 import numpy as np
 
 from .confined import ConfinedStage
-from .cycles import Cycles, check_cycles
+from .cycles import Cycles, CyclesMixin, check_cycles
 from .loadtest import LoadTest, linear_fit
 
 
-class Triaxial(ConfinedStage, LoadTest):
+class Triaxial(CyclesMixin, ConfinedStage, LoadTest):
     name = "triaxial"
+    supports_cycles = True
     load_column = "deviatoric_stress"
     columns = ("step", "time", "stage", "strain", "deviatoric_stress", "axial_stress",
-               "pressure", "pressure_applied", "lateral_stress", "lateral_stress_mid", "mean_stress",
+               "pressure", "pressure_applied", "lateral_stress", "lateral_stress_plates", "lateral_stress_mid", "mean_stress",
                "mean_stress_law",               "axial_strain_mid", "radial_strain_mid", "volumetric_strain", "surface_spheres",
-               "broken_bonds", "kinetic_energy")
+               "broken_bonds", "kinetic_energy", "cycle_phase")
 
     def __init__(self, cfg):
         super().__init__(cfg)
@@ -52,7 +57,9 @@ class Triaxial(ConfinedStage, LoadTest):
 
     def max_time(self) -> float:
         v = self.cfg["loading"]["velocity"]
-        t = self.t_confined + self.cfg["stop"]["max_strain"] * self.length / v
+        # the loops travel down and back up, at most 2 ε_k each
+        t = self.t_confined + (self.cfg["stop"]["max_strain"] + 2.0 * sum(self.levels)) \
+            * self.length / v
         return min(t, self.cfg["stop"]["max_time"])
 
     def record(self, sim) -> dict:
@@ -66,7 +73,7 @@ class Triaxial(ConfinedStage, LoadTest):
         q = m["axial_stress"] - m["pressure_applied"]
         row = {"step": sim.step_count, "time": sim.time, "stage": int(axial), "strain": eps,
                "deviatoric_stress": q, **m, "broken_bonds": sim.broken_bonds,
-               "kinetic_energy": sim.kinetic_energy()}
+               "kinetic_energy": sim.kinetic_energy(), "cycle_phase": self.cycles.phase}
         self._last, self._last_strain = q, eps
         if axial:
             if q > self.peak:
@@ -86,15 +93,22 @@ class Triaxial(ConfinedStage, LoadTest):
         p = self.p_target
         pre = st.copy()
         pre[k + 1:] = False
-        lat = history["lateral_stress"][pre]
+        # the confinement the specimen carries from the membrane: its lateral stress less the
+        # plates' friction share (the end confinement, reported beside it)
+        lat = history["lateral_stress"][pre] - history["lateral_stress_plates"][pre]
         err = float(np.max(np.abs(lat - p)) / p) if p > 0 and len(lat) else float("nan")
-        young = linear_fit(history["strain"][pre], q[pre], 0.1, 0.5, self.peak)
+        tot = history["lateral_stress"][pre]
+        err_tot = float(np.max(np.abs(tot - p)) / p) if p > 0 and len(tot) else float("nan")
+        virgin = pre & (np.asarray(history["cycle_phase"]) == 0)
+        young = linear_fit(history["strain"][virgin], q[virgin], 0.1, 0.5, self.peak)
         out = {"confinement": p, "peak_deviatoric_stress": self.peak,
                "peak_axial_stress": float(history["axial_stress"][k]),
                "peak_lateral_stress": float(history["lateral_stress"][k]),
+               "peak_lateral_stress_plates": float(history["lateral_stress_plates"][k]),
                "peak_volumetric_strain": float(history["volumetric_strain"][k]),
-               "lateral_stress_max_error": err, "young_modulus": young,
-               "cycles": self.cycles.loops if self.cycles else []}
+               "lateral_stress_max_error": err, "lateral_stress_max_error_total": err_tot,
+               "young_modulus": young,
+               "cycles": self.cycles_summary(young)}
         out.update(self.summarize_peak(history))
         return out
 
@@ -110,7 +124,12 @@ class Triaxial(ConfinedStage, LoadTest):
         fig, ax = plt.subplots(figsize=(6.4, 4.4), dpi=120)
         e = history["strain"][st]
         ax.plot(e, history["deviatoric_stress"][st] / 1e6, label="q = σ1 − p", lw=1.5)
-        ax.plot(e, history["lateral_stress"][st] / 1e6, label="lateral −σ_rr", lw=1.0)
+        ax.plot(e, history["lateral_stress"][st] / 1e6, label="lateral −½(σ_xx + σ_yy)", lw=1.0)
+        ax.plot(e, history["lateral_stress_plates"][st] / 1e6, label="of which the plates' friction",
+                lw=0.8, ls=":")
+        for c in self.cycles_summary(math.nan):
+            ax.annotate(f"E_sec {c['secant_modulus'] / 1e9:.1f} GPa", (c["strain_top"], c["stress_top"] / 1e6),
+                        xytext=(4, 6), textcoords="offset points", fontsize=8)
         ax.set_xlabel("axial strain [-]")
         ax.set_ylabel("stress [MPa]")
         ax2 = ax.twinx()

@@ -1,7 +1,10 @@
 """Uniaxial compression (seed §4.1): Ø100 × 200 mm cylinder between two plates closing at
 ``loading.velocity`` (0.05 m/s). Stress = mean plate force / cross-section π D²/4, strain = plate
 approach / initial length. Apparent E is the slope of the pre-peak curve between 10% and 50% of
-the peak stress; ν the ratio of the mid-height radial and axial strains over the same range."""
+the peak stress; ν the ratio of the mid-height radial and axial strains over the same range.
+Optional unload–reload loops (``loading.cycles``, ``loading.unload_to``):
+:mod:`nldem.scenarios.cycles`; the fits then take the rows of the virgin curve only
+(``cycle_phase`` 0)."""
 from __future__ import annotations
 
 import math
@@ -9,16 +12,42 @@ import math
 import numpy as np
 
 from .base import plates_z
+from .cycles import Cycles, CyclesMixin, check_cycles
 from .elastic import axial_and_radial_strain
 from .loadtest import LoadTest, linear_fit
 
 FIT_RANGE = (0.1, 0.5)  # fraction of the peak stress used for apparent E and ν
 
 
-class UCS(LoadTest):
+class UCS(CyclesMixin, LoadTest):
     name = "ucs"
+    supports_cycles = True
     columns = ("step", "time", "strain", "stress", "broken_bonds", "kinetic_energy",
-               "axial_strain_mid", "radial_strain_mid")
+               "axial_strain_mid", "radial_strain_mid", "cycle_phase")
+
+    def __init__(self, cfg):
+        super().__init__(cfg)
+        self.levels = check_cycles(cfg)
+        self.cycles = None
+
+    def start(self, sim) -> None:
+        super().start(sim)
+        self.cycles = Cycles(self.levels, self.cfg["loading"]["unload_to"],
+                             self.cfg["loading"]["velocity"], self._drive)
+
+    def max_time(self) -> float:
+        """As :meth:`LoadTest.max_time`, plus the time of the loops' travel down and back up
+        (at most 2 ε_k each)."""
+        v = self.cfg["loading"]["velocity"]
+        t = (self.cfg["stop"]["max_strain"] + 2.0 * sum(self.levels)) * self.length / v
+        return min(t, self.cfg["stop"]["max_time"])
+
+    @staticmethod
+    def _drive(sim, velocity: float) -> None:
+        """The plates close at ``velocity`` [m/s] relative to each other (negative: open)."""
+        w = sim.walls.velocity
+        w[0] = (0.0, 0.0, 0.5 * velocity)
+        w[1] = (0.0, 0.0, -0.5 * velocity)
 
     def walls(self, specimen, packing):
         p = specimen.particles
@@ -41,11 +70,20 @@ class UCS(LoadTest):
         ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
         row["axial_strain_mid"] = -ezz
         row["radial_strain_mid"] = err
+        row["cycle_phase"] = self.cycles.phase
+        self.cycles.update(sim, row["strain"], row["stress"])
         return row
+
+    def should_stop(self, sim, history) -> bool:
+        if self.cycles is not None and self.cycles.active:
+            return False
+        return super().should_stop(sim, history)
 
     def summarize(self, sim, history) -> dict:
         k = int(np.argmax(history["stress"]))
-        pre = slice(0, k + 1)
+        pre = np.arange(len(history["stress"])) <= k
+        if "cycle_phase" in history:  # the virgin curve only
+            pre &= np.asarray(history["cycle_phase"]) == 0
         s, e = history["stress"][pre], history["strain"][pre]
         lo, hi = FIT_RANGE
         young = linear_fit(e, s, lo, hi, self.peak)
@@ -58,7 +96,8 @@ class UCS(LoadTest):
         else:
             nu = young_mid = math.nan
         out = {"peak_stress": self.peak, "young_modulus": young, "poisson_ratio": nu,
-               "young_modulus_mid_strain": young_mid, "fit_range_of_peak": list(FIT_RANGE)}
+               "young_modulus_mid_strain": young_mid, "fit_range_of_peak": list(FIT_RANGE),
+               "cycles": self.cycles_summary(young)}
         out.update(self.summarize_peak(history))
         return out
 
@@ -66,7 +105,9 @@ class UCS(LoadTest):
         """The curve at ``path`` and the mid-plane damage map of ``sim`` beside it."""
         from ..plots import curve
 
+        notes = [(c["strain_top"], c["stress_top"] / 1e6,
+                  f"E_sec {c['secant_modulus'] / 1e9:.1f} GPa") for c in self.cycles_summary(math.nan)]
         curve(history["strain"], history["stress"] / 1e6, "axial strain [-]", "axial stress [MPa]",
               "UCS: stress vs strain", path, band=[v / 1e6 for v in self.band()] if self.band() else None,
-              band_label=self.cfg["experiment"]["label"])
+              band_label=self.cfg["experiment"]["label"], notes=notes)
         self.damage_plot(sim, path.with_name("ucs_damage.png"), normal_axis=1)
