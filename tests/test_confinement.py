@@ -226,7 +226,9 @@ def test_ucs_unload_reload_loops_report_secant_moduli_that_fall_with_damage():
     assert h["strain"][-1] > 2e-3 and s["stopped_by"] in ("drop", "after_peak"), s["stopped_by"]
 
 
-def test_a_resumed_triaxial_inside_a_loop_finishes_it_as_the_uninterrupted_run(tmp_path):
+def test_a_resumed_triaxial_writes_the_history_of_the_uninterrupted_run(tmp_path):
+    """Interrupted in the pressure ramp, in the hold, and in the middle of an unloading: the
+    checkpoint keeps the stage flags, the pressure surface in force and the loops' state."""
     from nldem.io.history import read_history
     from nldem.scenarios.runner import Interrupted, run
 
@@ -235,16 +237,20 @@ def test_a_resumed_triaxial_inside_a_loop_finishes_it_as_the_uninterrupted_run(t
             "loading.cycles=[4e-4]", "stop.max_strain=8e-4"] + FAST
     full = run("triaxial", args, out_dir=tmp_path / "full", quiet=True)
     h = read_history(tmp_path / "full" / "history.csv")
-    rows = np.flatnonzero(h["cycle_phase"] == 1)
-    assert len(rows) > 4 and len(full["cycles"]) == 1
-    stop = int(h["step"][rows[len(rows) // 2]])  # in the middle of the unloading
-    with pytest.raises(Interrupted):
-        run("triaxial", args, out_dir=tmp_path / "part", quiet=True, stop_after_steps=stop)
-    resumed = run(None, out_dir=tmp_path / "part", quiet=True, resume=True)
-    h2 = read_history(tmp_path / "part" / "history.csv")
-    for k in h:
-        np.testing.assert_array_equal(h[k], h2[k], err_msg=k)
-    assert resumed["cycles"] == full["cycles"]
+    unload = np.flatnonzero(h["cycle_phase"] == 1)
+    iso = np.flatnonzero(h["stage"] == 0)
+    assert len(unload) > 4 and len(full["cycles"]) == 1 and len(iso) > 10
+    ramp = np.flatnonzero(h["pressure"] < 0.5 * 2e6)
+    for k, row in enumerate((ramp[-1] - 3, iso[-5], unload[len(unload) // 2])):
+        stop = int(h["step"][row])
+        part = tmp_path / f"part{k}"
+        with pytest.raises(Interrupted):
+            run("triaxial", args, out_dir=part, quiet=True, stop_after_steps=stop)
+        resumed = run(None, out_dir=part, quiet=True, resume=True)
+        h2 = read_history(part / "history.csv")
+        for c in h:
+            np.testing.assert_array_equal(h[c], h2[c], err_msg=f"{c}, resumed at step {stop}")
+        assert resumed["cycles"] == full["cycles"]
 
 
 # ---- bad input, refused before the run -----------------------------------------------------

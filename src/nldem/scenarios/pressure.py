@@ -193,8 +193,9 @@ class LateralPressure:
         pt = self.pressure(sim.time)
         f = -pt * self.areas[:, None] * nrm
         # a uniform pressure on a closed surface has no resultant; the cells' forces at the
-        # owners' angles leave a small one (1e-4–1e-3 of p × area), which would drive the
-        # specimen sideways between frictionless plates: take it off, per unit area
+        # owners' angles leave a small one (~1e-2 of p × area at 1,000 spheres, less when
+        # finer), which would drive the specimen sideways between frictionless plates:
+        # take it off, per unit area
         f[:, :2] -= np.sum(f[:, :2], axis=0) * (self.areas / np.sum(self.areas))[:, None]
         p.f_ext[:] = 0.0
         p.f_ext[self.owners] = f
