@@ -42,7 +42,8 @@ def test_hydrostatic_pressure_gives_mean_stress_and_bulk_modulus(hydro):
     # taken off), the servo holds σ_zz = p
     assert abs(s["pressure_applied"] / p - 1) < 1e-3
     assert abs(s["axial_stress"] / p - 1) < 0.01
-    # K = p/ε_v against E/(3(1 − 2ν)) (measured 1.006 at 1,000 spheres, 1.001 at 2,000)
+    # K = p/ε_v against E/(3(1 − 2ν)) (measured 1.046 at 1,000 spheres, 1.009 at 2,000,
+    # 0.971 at 12,000)
     assert abs(s["bulk_modulus_ratio"] - 1) < 0.05, s["bulk_modulus_ratio"]
     # the volume-averaged particle stress is −p (measured 1.0001 p at 1,000, 0.99995 at 2,000)
     assert abs(s["mean_stress_ratio"] - 1) < 0.02, s["mean_stress_ratio"]
@@ -152,7 +153,7 @@ def test_triaxial_plate_friction_confines_the_ends_and_is_reported():
     """The default plates (μ = 0.1, the paper's) hold the ends' lateral expansion: their share
     of the lateral stress rises to +0.32 p at the peak (1,000 spheres, 0.2 m/s, p = 5 MPa), the
     real end confinement of unlubricated platens; the rest, the membrane's share as the
-    particles carry it, stays at p (measured 0.992–1.035 p at this 4× rate; 0.989–1.014 p at
+    particles carry it, stays at p (measured 0.992–1.035 p at this 4× rate; 0.989–1.018 p at
     0.05 m/s)."""
     p = 5e6
     cfg = load_config("triaxial", SMALL + [f"loading.confinement={p}", "loading.velocity=0.2"]
