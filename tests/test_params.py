@@ -2,6 +2,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -46,3 +47,18 @@ def test_cli_run_with_params(tmp_path):
     cfg = (out / "config.toml").read_text()
     assert "tensile_strength = 7000000.0" in cfg and "count = 300" in cfg
     assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+
+@pytest.mark.parametrize("path", sorted(Path(__file__).resolve().parents[1].glob("examples/calibrated/*.toml")))
+def test_shipped_calibrated_parameter_files_apply_to_the_ucs_and_bts(path):
+    # issue 18: each file holds only keys to override, valid in both tests' configs
+    from nldem.io.config import load_config, params_overrides
+
+    over = params_overrides(str(path))
+    assert over and all("=" in o for o in over)
+    for scen in ("ucs", "bts"):
+        cfg = load_config(scen, over)
+        assert cfg["failure"]["surface"] in ("rankine", "mohr_coulomb")
+        for o in over:
+            table, key = o.split("=", 1)[0].split(".")
+            assert table in cfg and key in cfg[table]
