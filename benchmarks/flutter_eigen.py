@@ -47,11 +47,26 @@ import numpy as np
 from nldem.assembly._kernels import finish_stress, gather
 from nldem.bonds._kernels import bond_forces
 from nldem.integrate._kernels import symplectic_euler
-from nldem.material import GAMMA, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, damping_ratio
+from nldem.bonds.conservative import correction_moduli, correction_strain
+from nldem.material import (CONS_LAMBDA, CONS_MU, CONSERVATIVE, GAMMA, POISSON_ON, SHEAR_ON,
+                            SHEAR_TORQUE, YOUNG, damping_ratio)
 from nldem.walls.plane import WallSet
 
 SIX = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
-LAWS = {"none": (0.0, 0.0), "poisson": (1.0, 0.0), "shear": (0.0, 1.0), "both": (1.0, 1.0)}
+LAWS = {"none": (0.0, 0.0), "poisson": (1.0, 0.0), "shear": (0.0, 1.0), "both": (1.0, 1.0),
+        "conservative": (0.0, 0.0)}
+
+
+def set_law(sim, law: str) -> None:
+    """Switch ``sim.law`` to one of LAWS; "conservative" is the local law plus the correction
+    energy of :mod:`nldem.bonds.conservative` with its moduli from the bonds."""
+    sim.law[POISSON_ON], sim.law[SHEAR_ON] = LAWS[law]
+    sim.law[CONSERVATIVE] = 1.0 if law == "conservative" else 0.0
+    if law == "conservative":
+        from nldem.material import NU
+        lam, mu = correction_moduli(sim.law[YOUNG], sim.law[NU], sim.p.volume, sim.b.d0,
+                                    sim.b.kn, sim.b.kt)
+        sim.law[CONS_LAMBDA], sim.law[CONS_MU] = lam, mu
 
 
 def restitution(gamma: float) -> float:
@@ -89,8 +104,8 @@ class OneStep:
         p, b = sim.p, sim.b
         self.n = p.n
         self.dt = sim.dt
+        set_law(sim, law)
         self.law = sim.law.copy()
-        self.law[POISSON_ON], self.law[SHEAR_ON] = LAWS[law]
         self.law[GAMMA] = gamma
         if self.law[SHEAR_TORQUE] != 0.0:
             raise ValueError("the clip='off' correction assumes bonds.shear_torque = false")
@@ -146,6 +161,8 @@ class OneStep:
         b.moment[:] = mom
         b.normal[:] = self.n0
         P, B = p.kernel(), b.kernel()
+        if self.law[CONSERVATIVE] != 0.0:
+            correction_strain(P, B, self.law)
         bond_forces(P, B, self.law, dt)
         if self.clip == "off" and self.law[SHEAR_ON] != 0.0:
             self._unclip(ft)
@@ -297,7 +314,7 @@ def simulate_growth(sim, law, gamma, steps=300, amp=1e-10, seed=1):
     size amp·r̄/Δt and spins amp/Δt, fitted over the second half of ``steps`` (envelope: the
     largest value of each window of 10 steps). The law is not linear here (the clip)."""
     p, b = sim.p, sim.b
-    sim.law[POISSON_ON], sim.law[SHEAR_ON] = LAWS[law]
+    set_law(sim, law)
     sim.law[GAMMA] = gamma
     sim.refresh_constants()
     rng = np.random.default_rng(seed)
@@ -409,7 +426,8 @@ def main(argv=None):
     ap.add_argument("--count", type=int, nargs="+", default=[150])
     ap.add_argument("--nu", type=float, nargs="+", default=[0.2])
     ap.add_argument("--safety", type=float, nargs="+", default=[0.7])
-    ap.add_argument("--laws", nargs="+", default=["none", "poisson", "shear", "both"])
+    ap.add_argument("--laws", nargs="+", default=["none", "poisson", "shear", "both"],
+                    help="of none, poisson, shear, both, conservative")
     ap.add_argument("--clips", nargs="+", default=["code", "off"])
     ap.add_argument("--gammas", type=float, nargs="+", default=[0.0])
     ap.add_argument("--e", type=float, nargs="+", default=[0.9])

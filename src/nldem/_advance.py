@@ -20,11 +20,12 @@ from numba import njit, types
 
 from .assembly._kernels import finish_stress, gather, gather_energy
 from .bonds._kernels import bond_forces
+from .bonds.conservative import correction_strain
 from .contacts._kernels import contact_forces, max_displacement_sq
 from .failure._kernels import break_bonds, particle_yield
 from .failure.surface import BOUND_TYPE, FN_TYPE
 from .integrate._kernels import symplectic_euler
-from .material import SOFTENING
+from .material import CONSERVATIVE, SOFTENING
 from .state import LOOP_TYPE, BondState, ContactArrays, ParticleState, WallArrays
 from .walls._kernels import wall_forces, wall_reactions_into
 
@@ -59,6 +60,7 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
     nwall = wp.shape[0]
     nc = C.i.shape[0]
     soft = law[SOFTENING] != 0.0
+    conservative = law[CONSERVATIVE] != 0.0
     reac = W.reaction
     reac_old = reac.copy()
     for k in range(nsteps):
@@ -76,7 +78,9 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
             if S.convex:
                 particle_yield(P, params, fn, bound)
             B.nbroken[0] += break_bonds(P, B, params, fn, bound, S.convex, S.step0 + k, soft)
-        # 4 bonds, 6 gather
+        # 4 bonds (the conservative formulation: its particle strains first), 6 gather
+        if conservative:
+            correction_strain(P, B, law)
         bond_forces(P, B, law, dt)
         gather(P, B, True)
         # 5 unbonded contacts

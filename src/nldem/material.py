@@ -23,7 +23,13 @@ SHEAR_MOD = 8     # shear modulus G [Pa]
 HERTZ = 9         # 1.0: Hertz–Mindlin law for unbonded contacts, 0.0: linear
 BROKEN_POISSON = 10  # 1.0: broken bonds in compression keep the Poisson term (DESIGN §1.10: off)
 SOFTENING = 11    # softening law after onset: 0 none (brittle), 1 linear, 2 exponential
-NLAW = 12
+CONSERVATIVE = 12  # 1.0: bonds.formulation = "conservative" (nldem.bonds.conservative)
+CONS_LAMBDA = 13  # λ' of the conservative correction energy [Pa]
+CONS_MU = 14      # μ' of the conservative correction energy [Pa]
+NLAW = 15
+
+#: the formulations of the non-local terms (bonds.formulation)
+FORMULATIONS = ("paper", "conservative")
 
 #: codes of the softening laws in the SOFTENING slot (nldem.failure.softening)
 SOFTENING_LAWS = {"none": 0.0, "linear": 1.0, "exponential": 2.0}
@@ -71,6 +77,13 @@ class LawOptions:
     symmetrisation: str = "average"  # or "max_magnitude"
     broken_poisson: bool = False
     softening: str = "none"  # "linear", "exponential" (nldem.failure.softening)
+    #: "paper": the seed's Poisson and shear terms (lagged tensors); "conservative": local
+    #: springs + the per-particle strain energy of nldem.bonds.conservative (the two terms off)
+    formulation: str = "paper"
+    #: (λ', μ') of the conservative correction [Pa]; set at build from the packing
+    #: (nldem.bonds.conservative.correction_moduli)
+    cons_lambda: float = 0.0
+    cons_mu: float = 0.0
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -89,4 +102,13 @@ class LawOptions:
         if self.softening not in SOFTENING_LAWS:
             raise ValueError(f"softening = {self.softening!r}: one of {sorted(SOFTENING_LAWS)}")
         t[SOFTENING] = SOFTENING_LAWS[self.softening]
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"formulation = {self.formulation!r}: one of {list(FORMULATIONS)}")
+        if self.formulation == "conservative":
+            # the paper's two lagged terms are replaced by the correction energy
+            t[POISSON_ON] = 0.0
+            t[SHEAR_ON] = 0.0
+            t[CONSERVATIVE] = 1.0
+            t[CONS_LAMBDA] = self.cons_lambda
+            t[CONS_MU] = self.cons_mu
         return t

@@ -8,6 +8,8 @@ One step of :meth:`Simulation.step`, in this order (the only place it is written
 3. bond failure: evaluate the yield surface on the bond tensors σ_b = ½(σ_i + σ_j) of the
    previous step; bonds with f ≥ 0 break (events recorded);
 4. bond kernel: the non-local law with the previous step's tensors (per-bond forces/torques);
+   with the conservative formulation, the particles' fitted strains of the current positions
+   first (:mod:`nldem.bonds.conservative`), and no tensors;
 5. contact kernel for unbonded pairs;
 6. gather bond and contact forces, torques and stress moments into particles (CSR, race-free);
 7. wall contacts (added per particle) and the wall reactions;
@@ -28,6 +30,8 @@ import numpy as np
 
 from .assembly._kernels import finish_stress, gather
 from .bonds._kernels import bond_forces, damping_coefficients
+from .bonds.conservative import correction_strain
+from .material import CONSERVATIVE
 from .integrate._kernels import kinetic_energy, symplectic_euler
 from .integrate.timestep import critical_time_step
 from .state import BondState, LoopSettings, ParticleState
@@ -183,6 +187,8 @@ class Simulation:
         if self.surface is not None:                                   # 3
             self._check_failure()
         P, B = self.p.kernel(), self.b.kernel()
+        if self.law[CONSERVATIVE] != 0.0:                              # 4
+            correction_strain(P, B, self.law)
         bond_forces(P, B, self.law, dt)                                # 4
         gather(P, B, True)                                             # 6
         if self.contacts is not None:                                  # 5 + 6

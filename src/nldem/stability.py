@@ -31,7 +31,8 @@ def restitution_of(gamma: float) -> float:
 
 
 def remedy() -> str:
-    return (f"lower contact.restitution to {STABLE_RESTITUTION} or less, or set "
+    return (f"set bonds.formulation = \"conservative\" (forces from a potential: no damping "
+            f"needed), or lower contact.restitution to {STABLE_RESTITUTION} or less, or set "
             f"solver.local_damping > 0, or turn off bonds.poisson_term and bonds.shear_term "
             f"(the local law); a smaller time step does not help")
 
@@ -40,6 +41,8 @@ def damping_warning(cfg: dict) -> str | None:
     """A warning (one line) when the config's damping is below what the non-local law needs,
     else None. cfg: a resolved config (:func:`nldem.io.config.load_config`)."""
     b = cfg.get("bonds", {})
+    if b.get("formulation", "paper") == "conservative":
+        return None  # forces from a potential: no damping needed (nldem.bonds.conservative)
     if not (b.get("poisson_term", True) or b.get("shear_term", True)):
         return None
     if cfg.get("solver", {}).get("local_damping", 0.0) > 0.0:

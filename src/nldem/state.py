@@ -195,6 +195,15 @@ class ParticleState(ArrayState):
               checkpoint=False),
         Field("sp", F8, (), "max |σ_p entry|, scale of the skip's rounding slack [Pa]",
               checkpoint=False),
+        # the conservative formulation (bonds.formulation = "conservative",
+        # nldem.bonds.conservative): rebuilt from the positions at the start of every step
+        Field("cons_q", F8, (3, 3), "V_i F_i S_i G_i⁻¹ [N/m]: bond (i, j) adds (Q_i + Q_j)"
+              "(x0_j − x0_i) to the force on i", checkpoint=False),
+        Field("cons_s", F8, (3, 3), "correction stress S_i = λ' tr(E_i) I + 2μ' E_i of the "
+              "particle's fitted strain E_i [Pa]", checkpoint=False),
+        Field("cons_u", F8, (), "correction energy V_i W(E_i) [J]", checkpoint=False),
+        Field("cons_ok", I8, (), "1: the strain fit of the particle is well posed (≥ 4 intact "
+              "bonds, well-conditioned G_i); 0: no correction for it", checkpoint=False),
     )
 
     @property

@@ -256,6 +256,7 @@ SCHEMA: dict[str, Field] = {
     "bonds.moment_coefficient":  F(float, 1.0, "-", min=0, doc="scale of the bond moments"),
     "bonds.area":                F(str,   "consistent", "-", choices=("paper", "consistent"), doc="bond contact-area rule"),
     "bonds.symmetrisation":      F(str,   "average", "-", choices=("average", "max_magnitude"), doc="bond stress symmetrisation"),
+    "bonds.formulation":         F(str,   "paper", "-", choices=("paper", "conservative"), doc="non-local terms: paper = the seed's Poisson and shear terms (neighbours' tensors of the last step; they derive from no potential and need damping, docs/deviations.md §7); conservative = bonds.poisson_term and bonds.shear_term are replaced by a per-particle strain energy Σ V_i W(E_i) whose moduli are set from the bond fabric so that the specimen has the input E and ν: a symmetric stiffness, energy conserved undamped (docs/deviations.md §8)"),
 
     "failure.surface":           F(str,   "none", "-", doc='yield surface: "none", "rankine", "mohr_coulomb", "mohr_coulomb_cutoff", "drucker_prager" or a registered user surface'),
     "failure.tensile_strength":  F(float, 6e6, "Pa", min=0, min_exclusive=True, doc="tensile strength (Rankine, cut-off)"),

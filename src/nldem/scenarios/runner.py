@@ -104,6 +104,10 @@ def build(cfg):
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
+    if opts.formulation == "conservative":  # its moduli from the bonds (nldem.bonds.conservative)
+        from ..bonds.conservative import set_correction
+
+        set_correction(sim, mat.young_modulus, mat.poisson_ratio)
     if fail["softening"] != "none":  # softening bonds (nldem.failure.softening)
         sim.set_softening(fail["softening"], fail["fracture_energy"], fail["crack_area_share"])
     scen.start(sim)
@@ -545,6 +549,20 @@ def _output_bytes(out: Path) -> int:
     return total
 
 
+def _conservative_summary(sim) -> dict:
+    """The conservative formulation's moduli and unfitted particles (nothing for "paper")."""
+    from ..material import CONS_LAMBDA, CONS_MU, CONSERVATIVE
+
+    if sim.law[CONSERVATIVE] == 0.0:
+        return {}
+    from ..bonds.conservative import correction_strain
+
+    correction_strain(sim.p.kernel(), sim.b.kernel(), sim.law)
+    return {"conservative_lambda": float(sim.law[CONS_LAMBDA]),
+            "conservative_mu": float(sim.law[CONS_MU]),
+            "conservative_unfitted": int(np.count_nonzero(sim.p.cons_ok == 0))}
+
+
 def _finish(st: _RunState) -> dict:
     """Close the history, write the last VTK frame (unless the loop just wrote one at this
     time), the plot(s), the break events and, last, ``summary.json`` (with ``output_bytes``:
@@ -561,6 +579,7 @@ def _finish(st: _RunState) -> dict:
                               ejected=st.monitor.ejected.sum(), steps_run=st.steps_this_run)
     if st.peak_wall is not None:
         summary["wall_time_to_peak_s"] = st.peak_wall
+    summary.update(_conservative_summary(sim))
     summary.update(scen.summarize(sim, history))
     if st.cfg["output"]["plot"]:
         from ..plots import energy_budget

@@ -21,7 +21,7 @@ def law_options_from(cfg) -> LawOptions:
         moment_coefficient=b["moment_coefficient"] if b["moments"] else 0.0,
         friction=c["friction"], wall_friction=c["wall_friction"], restitution=c["restitution"],
         hertz=c["law"] == "hertz", symmetrisation=b["symmetrisation"],
-        broken_poisson=c["broken_poisson"])
+        broken_poisson=c["broken_poisson"], formulation=b["formulation"])
 
 
 def shape_from(cfg):
