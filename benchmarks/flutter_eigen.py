@@ -47,9 +47,9 @@ import numpy as np
 from nldem.assembly._kernels import finish_stress, gather
 from nldem.bonds._kernels import bond_forces
 from nldem.integrate._kernels import symplectic_euler
-from nldem.bonds.conservative import correction_moduli, correction_strain
-from nldem.material import (CONS_LAMBDA, CONS_MU, CONSERVATIVE, GAMMA, POISSON_ON, SHEAR_ON,
-                            SHEAR_TORQUE, YOUNG, damping_ratio)
+from nldem.bonds.conservative import correction_strain, set_correction
+from nldem.material import (CONSERVATIVE, GAMMA, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, YOUNG,
+                            damping_ratio)
 from nldem.walls.plane import WallSet
 
 SIX = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
@@ -63,10 +63,7 @@ def set_law(sim, law: str) -> None:
     sim.law[POISSON_ON], sim.law[SHEAR_ON] = LAWS[law]
     sim.law[CONSERVATIVE] = 1.0 if law == "conservative" else 0.0
     if law == "conservative":
-        from nldem.material import NU
-        lam, mu = correction_moduli(sim.law[YOUNG], sim.law[NU], sim.p.volume, sim.b.d0,
-                                    sim.b.kn, sim.b.kt)
-        sim.law[CONS_LAMBDA], sim.law[CONS_MU] = lam, mu
+        set_correction(sim, sim.law[YOUNG], sim.law[NU])
 
 
 def restitution(gamma: float) -> float:

@@ -26,7 +26,9 @@ SOFTENING = 11    # softening law after onset: 0 none (brittle), 1 linear, 2 exp
 CONSERVATIVE = 12  # 1.0: bonds.formulation = "conservative" (nldem.bonds.conservative)
 CONS_LAMBDA = 13  # λ' of the conservative correction energy [Pa]
 CONS_MU = 14      # μ' of the conservative correction energy [Pa]
-NLAW = 15
+CONS_D = 15       # 36 slots: the correction's 6×6 stiffness D' [Pa], row-major, strains
+                  # (E_xx, E_yy, E_zz, 2E_yz, 2E_xz, 2E_xy) (nldem.bonds.conservative)
+NLAW = 51
 
 #: the formulations of the non-local terms (bonds.formulation)
 FORMULATIONS = ("paper", "conservative")
@@ -80,10 +82,11 @@ class LawOptions:
     #: "paper": the seed's Poisson and shear terms (lagged tensors); "conservative": local
     #: springs + the per-particle strain energy of nldem.bonds.conservative (the two terms off)
     formulation: str = "paper"
-    #: (λ', μ') of the conservative correction [Pa]; set at build from the packing
-    #: (nldem.bonds.conservative.correction_moduli)
+    #: (λ', μ') of the conservative correction [Pa] (its isotropic part, for reports) and its
+    #: 6×6 stiffness; set at build from the bonds (nldem.bonds.conservative.set_correction)
     cons_lambda: float = 0.0
     cons_mu: float = 0.0
+    cons_stiffness: object = None
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -111,4 +114,6 @@ class LawOptions:
             t[CONSERVATIVE] = 1.0
             t[CONS_LAMBDA] = self.cons_lambda
             t[CONS_MU] = self.cons_mu
+            if self.cons_stiffness is not None:
+                t[CONS_D:CONS_D + 36] = np.asarray(self.cons_stiffness, dtype=np.float64).ravel()
         return t

@@ -199,7 +199,7 @@ class ParticleState(ArrayState):
         # nldem.bonds.conservative): rebuilt from the positions at the start of every step
         Field("cons_q", F8, (3, 3), "V_i F_i S_i G_i⁻¹ [N/m]: bond (i, j) adds (Q_i + Q_j)"
               "(x0_j − x0_i) to the force on i", checkpoint=False),
-        Field("cons_s", F8, (3, 3), "correction stress S_i = λ' tr(E_i) I + 2μ' E_i of the "
+        Field("cons_s", F8, (3, 3), "correction stress S_i = D' : E_i of the "
               "particle's fitted strain E_i [Pa]", checkpoint=False),
         Field("cons_u", F8, (), "correction energy V_i W(E_i) [J]", checkpoint=False),
         Field("cons_ok", I8, (), "1: the strain fit of the particle is well posed (≥ 4 intact "

@@ -5,7 +5,7 @@ The paper's Poisson and shear terms (seed Eqs. 2–6) are forces computed from t
 stress tensors of the previous step: they derive from no potential, and the undamped system
 gains energy (flutter, :mod:`nldem.stability`). This formulation replaces both by an energy:
 
-    U = U_local + Σ_i V_i W(E_i),   W(E) = ½ λ' (tr E)² + μ' E:E,
+    U = U_local + Σ_i V_i W(E_i),   W(E) = ½ E : D' : E,
 
 U_local the bond springs and moments of the local law (the two paper terms off), V_i the
 particle's representative volume, and E_i = ½(F_iᵀF_i − I) the Green–Lagrange strain of the
@@ -28,9 +28,11 @@ A particle with fewer than :data:`MIN_BONDS` intact bonds, or an ill-conditioned
 (det G_i < :data:`MIN_CONDITION` (tr G_i / 3)³), has no correction (``P.cons_ok = 0``): the
 summary counts them. Bond damage (softening) does not scale the correction.
 
-(λ', μ') make the homogeneous response the isotropic continuum with the input E and ν: they
-are the target Lamé constants minus those of the local network, from the bond fabric
-(:func:`network_moduli`: the affine, Voigt, estimate, isotropic part) — no calibration.
+D' makes the homogeneous (affine) response of springs + correction the isotropic continuum
+with the input E and ν: it is the target stiffness minus the local network's affine (Voigt)
+stiffness from the bond fabric (:func:`network_stiffness`), anisotropy included
+(:func:`correction_stiffness`) — no calibration. Its isotropic part (λ', μ') is reported; for
+an isotropic fabric D' is isotropic, W = ½ λ' (tr E)² + μ' E:E, S = λ' tr E I + 2μ' E.
 """
 from __future__ import annotations
 
@@ -38,7 +40,7 @@ import numpy as np
 from numba import njit, prange
 
 from .._vec import FASTMATH
-from ..material import CONS_LAMBDA, CONS_MU
+from ..material import CONS_D, CONS_LAMBDA, CONS_MU
 
 #: fewest intact bonds a particle needs for its strain fit (3 fit F exactly, with no check)
 MIN_BONDS = 4
@@ -64,8 +66,7 @@ def correction_strain(P, B, law):
     bi = B.i
     bj = B.j
     intact = B.intact
-    lam = law[CONS_LAMBDA]
-    mu = law[CONS_MU]
+    dm = law[CONS_D:CONS_D + 36]
     n = x.shape[0]
     for p in prange(n):
         # G = Σ r0 ⊗ r0 and D = Σ du ⊗ r0 (du = r − r0 the relative displacement)
@@ -153,17 +154,21 @@ def correction_strain(P, B, law):
         e01 = 0.5 * (h01 + h10 + h00 * h01 + h10 * h11 + h20 * h21)
         e12 = 0.5 * (h12 + h21 + h01 * h02 + h11 * h12 + h21 * h22)
         e02 = 0.5 * (h02 + h20 + h00 * h02 + h10 * h12 + h20 * h22)
-        tre = e00 + e11 + e22
-        ee = (e00 * e00 + e11 * e11 + e22 * e22
-              + 2.0 * (e01 * e01 + e12 * e12 + e02 * e02))
-        s00 = lam * tre + 2.0 * mu * e00
-        s11 = lam * tre + 2.0 * mu * e11
-        s22 = lam * tre + 2.0 * mu * e22
-        s01 = 2.0 * mu * e01
-        s12 = 2.0 * mu * e12
-        s02 = 2.0 * mu * e02
+        # S = D' e, e = (E_xx, E_yy, E_zz, 2E_yz, 2E_xz, 2E_xy); W = ½ S·e
+        v0 = e00
+        v1 = e11
+        v2 = e22
+        v3 = 2.0 * e12
+        v4 = 2.0 * e02
+        v5 = 2.0 * e01
+        s00 = dm[0] * v0 + dm[1] * v1 + dm[2] * v2 + dm[3] * v3 + dm[4] * v4 + dm[5] * v5
+        s11 = dm[6] * v0 + dm[7] * v1 + dm[8] * v2 + dm[9] * v3 + dm[10] * v4 + dm[11] * v5
+        s22 = dm[12] * v0 + dm[13] * v1 + dm[14] * v2 + dm[15] * v3 + dm[16] * v4 + dm[17] * v5
+        s12 = dm[18] * v0 + dm[19] * v1 + dm[20] * v2 + dm[21] * v3 + dm[22] * v4 + dm[23] * v5
+        s02 = dm[24] * v0 + dm[25] * v1 + dm[26] * v2 + dm[27] * v3 + dm[28] * v4 + dm[29] * v5
+        s01 = dm[30] * v0 + dm[31] * v1 + dm[32] * v2 + dm[33] * v3 + dm[34] * v4 + dm[35] * v5
         v = vol[p]
-        cu[p] = v * (0.5 * lam * tre * tre + mu * ee)
+        cu[p] = 0.5 * v * (s00 * v0 + s11 * v1 + s22 * v2 + s12 * v3 + s02 * v4 + s01 * v5)
         cok[p] = 1
         cs[p, 0, 0] = s00
         cs[p, 1, 1] = s11
@@ -211,47 +216,99 @@ def correction_force(cq, x0, i, j):
 
 
 # ---------------------------------------------------------------------- the moduli
+#: Voigt order of the strain and stress components (engineering shear strains 2E_ab)
+VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
+#: smallest eigenvalue of the correction's stiffness kept, relative to its largest (a guard:
+#: measured 0.3–0.9 on the shipped packings, where it never acts)
+MIN_EIGENVALUE = 1e-3
+
+
 def lame(young: float, poisson: float) -> tuple[float, float]:
     """(λ, μ) [Pa] of the isotropic continuum with Young's modulus E and Poisson's ratio ν."""
     lam = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson))
     return lam, young / (2.0 * (1.0 + poisson))
 
 
-def network_moduli(volume, d0, kn, kt, intact=None) -> tuple[float, float]:
-    """(λ_L, μ_L) [Pa]: the isotropic part of the affine (Voigt) stiffness of the local bond
-    springs. A bond of length d, normal n stores ½ k_n d² (n·ε·n)² + ½ k_t d² |(I − n⊗n) ε n|²
-    under a uniform strain ε (no particle rotation); the isotropic projection
-    (K = C_iijj / 9, μ = (C_ijij − C_iijj / 3) / 10) of Σ_b / V of these tensors depends on the
-    bonds only through S_n = Σ k_n d² / V and S_t = Σ k_t d² / V:
-    λ_L = (S_n − S_t) / 15, μ_L = S_n / 15 + S_t / 10 (V = Σ V_i)."""
-    d0 = np.asarray(d0, dtype=np.float64)
-    w = np.ones_like(d0) if intact is None else (np.asarray(intact) == 1).astype(np.float64)
-    v = float(np.sum(volume))
-    sn = float(np.sum(w * np.asarray(kn) * d0 * d0)) / v
-    st = float(np.sum(w * np.asarray(kt) * d0 * d0)) / v
-    return (sn - st) / 15.0, sn / 15.0 + st / 10.0
+def isotropic_stiffness(lam: float, mu: float) -> np.ndarray:
+    """The 6×6 stiffness [Pa] (Voigt order, engineering shear strains) of (λ, μ)."""
+    d = np.zeros((6, 6))
+    d[:3, :3] = lam
+    d[[0, 1, 2], [0, 1, 2]] += 2.0 * mu
+    d[[3, 4, 5], [3, 4, 5]] = mu
+    return d
 
 
-def correction_moduli(young: float, poisson: float, volume, d0, kn, kt) -> tuple[float, float]:
-    """(λ', μ') [Pa] of the correction energy: the target Lamé constants of (E, ν) minus the
-    local network's (:func:`network_moduli`)."""
-    lt, mt = lame(young, poisson)
-    ll, ml = network_moduli(volume, d0, kn, kt)
-    return lt - ll, mt - ml
+def isotropic_part(d: np.ndarray) -> tuple[float, float]:
+    """(λ, μ) [Pa] of the isotropic projection of a 6×6 stiffness (Voigt order):
+    K = C_iijj / 9, μ = (C_ijij − C_iijj / 3) / 10."""
+    d = np.asarray(d)
+    iijj = float(np.sum(d[:3, :3]))
+    ijij = float(np.trace(d[:3, :3]) + 2.0 * np.trace(d[3:, 3:]))
+    mu = (ijij - iijj / 3.0) / 10.0
+    return iijj / 9.0 - 2.0 * mu / 3.0, mu
 
 
-def set_correction(sim, young: float, poisson: float) -> tuple[float, float]:
-    """Set (λ', μ') of ``sim``'s law table from its bonds (:func:`correction_moduli`); the law
-    must be the conservative formulation. Returns them [Pa]."""
+def network_stiffness(x0, bi, bj, volume, d0, kn, kt) -> np.ndarray:
+    """The 6×6 affine (Voigt) stiffness [Pa] of the local bond springs (Voigt order, engineering
+    shear strains): a bond of length d, normal n stores ½ k_n d² (n·ε·n)² +
+    ½ k_t d² |(I − n⊗n) ε n|² under a uniform strain ε with no particle rotation (the bond
+    moments store nothing); the sum over bonds / V, V = Σ V_i. Its isotropic part depends on the
+    bonds only through S_n = Σ k_n d² / V and S_t = Σ k_t d² / V: λ_L = (S_n − S_t) / 15,
+    μ_L = S_n / 15 + S_t / 10."""
+    x0 = np.asarray(x0, dtype=np.float64)
+    nv = x0[bi] - x0[bj]
+    nv /= np.linalg.norm(nv, axis=1)[:, None]
+    n0, n1, n2 = nv[:, 0], nv[:, 1], nv[:, 2]
+    z = np.zeros_like(n0)
+    m = np.stack([n0 * n0, n1 * n1, n2 * n2, n1 * n2, n0 * n2, n0 * n1], axis=1)
+    # ε n = A e, e the Voigt strain
+    a = np.stack([np.stack([n0, z, z, z, 0.5 * n2, 0.5 * n1], axis=1),
+                  np.stack([z, n1, z, 0.5 * n2, z, 0.5 * n0], axis=1),
+                  np.stack([z, z, n2, 0.5 * n1, 0.5 * n0, z], axis=1)], axis=1)  # [nb, 3, 6]
+    d2 = np.asarray(d0, dtype=np.float64) ** 2
+    wn = np.asarray(kn) * d2
+    wt = np.asarray(kt) * d2
+    c = np.einsum("b,ba,bc->ac", wn - wt, m, m) + np.einsum("b,bka,bkc->ac", wt, a, a)
+    return c / float(np.sum(volume))
+
+
+def correction_stiffness(young: float, poisson: float, x0, bi, bj, volume, d0, kn,
+                         kt) -> tuple[np.ndarray, float]:
+    """The correction's 6×6 stiffness D' [Pa]: the isotropic target of (E, ν) minus the local
+    network's affine stiffness (:func:`network_stiffness`, the packing's fabric with its
+    anisotropy), so that the affine response of springs + correction is the isotropic target.
+    Guard: eigenvalues (of the Mandel form) below :data:`MIN_EIGENVALUE` × the largest are
+    raised to it, so that W stays positive definite. Returns (D', the smallest eigenvalue
+    before the guard / the largest)."""
+    d = isotropic_stiffness(*lame(young, poisson)) - network_stiffness(x0, bi, bj, volume, d0,
+                                                                       kn, kt)
+    r = np.sqrt(np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5]))  # Voigt → Mandel (shear strain / √2)
+    mandel = d * r[:, None] * r[None, :]
+    mandel = 0.5 * (mandel + mandel.T)
+    w, q = np.linalg.eigh(mandel)
+    ratio = float(w[0] / w[-1])
+    if ratio < MIN_EIGENVALUE:
+        w = np.maximum(w, MIN_EIGENVALUE * w[-1])
+        mandel = (q * w) @ q.T
+    return mandel / (r[:, None] * r[None, :]), ratio
+
+
+def set_correction(sim, young: float, poisson: float) -> dict:
+    """Set the correction's stiffness D' (and its isotropic part (λ', μ'), for reports) in
+    ``sim``'s law table from its bonds (:func:`correction_stiffness`); the law must be the
+    conservative formulation. Returns {"stiffness": D', "lambda": λ', "mu": μ',
+    "min_eigenvalue_ratio": …}."""
     from ..material import CONSERVATIVE
 
     if sim.law[CONSERVATIVE] == 0.0:
         raise ValueError("set_correction: the law is not the conservative formulation")
     p, b = sim.p, sim.b
-    lam, mu = correction_moduli(young, poisson, p.volume, b.d0, b.kn, b.kt)
+    d, ratio = correction_stiffness(young, poisson, p.x0, b.i, b.j, p.volume, b.d0, b.kn, b.kt)
+    lam, mu = isotropic_part(d)
+    sim.law[CONS_D:CONS_D + 36] = d.ravel()
     sim.law[CONS_LAMBDA] = lam
     sim.law[CONS_MU] = mu
-    return lam, mu
+    return {"stiffness": d, "lambda": lam, "mu": mu, "min_eigenvalue_ratio": ratio}
 
 
 def correction_energy(sim) -> float:
