@@ -15,7 +15,9 @@
   centre (lateral strain −ν ε; the tangential histories start at zero) and released. The total energy, a state function,
   E_tot = kinetic (½ m v⁻·v⁺ + ½ I ω⁻·ω⁺, the measure the leapfrog conserves,
   :mod:`nldem.energy`) + the springs' ½ k_n δ² + ½ |F_t|²/k_t + ½ |M_bend|²/(c k_b) + ½ M_tw²/(c k_tw)
-  + the correction's Σ V_i W(E_i), is sampled over ``--periods`` periods of the fundamental axial
+  + the correction's Σ V_i W(E_i), the potential at the positions the step's forces were
+  computed at (x − Δt v: the pairing under which the leapfrog conserves energy to O(Δt²)), is
+  sampled over ``--periods`` periods of the fundamental axial
   mode (2 H / √(E/ρ)); printed: its drift (last period's mean against the first's, relative to
   the first's mean), its largest excursion, and the kinetic energy's mean per tenth of the run.
 * ``cost``: ms per step of the compiled loop, UCS specimen (elastic stage), each formulation
@@ -31,6 +33,8 @@ import tempfile
 import time
 
 import numpy as np
+
+from nldem.energy import stored_energy
 
 
 def elastic_row(n, seed, nu, form, extra=()):
@@ -103,30 +107,6 @@ def free_sim(count, nu, form, safety=0.7, extra=()):
     return sim, cfg
 
 
-def stored_energy(sim) -> tuple[float, float]:
-    """(springs and moments of the intact bonds, the correction energy) [J] of the current state
-    (state functions; the correction from a fresh pass 1)."""
-    from nldem.material import CONSERVATIVE, MOMENTS_ON
-
-    b = sim.b
-    ok = b.intact == 1
-    d = np.linalg.norm(sim.p.x[b.i] - sim.p.x[b.j], axis=1)
-    delta = b.d0 - d
-    e = 0.5 * b.kn * delta**2 + 0.5 * np.einsum("ij,ij->i", b.ft, b.ft) / b.kt
-    c = sim.law[MOMENTS_ON]
-    if c != 0.0:
-        n = b.normal
-        tw = np.einsum("ij,ij->i", b.moment, n)
-        mb2 = np.einsum("ij,ij->i", b.moment, b.moment) - tw**2
-        e += 0.5 * mb2 / (c * b.kb) + 0.5 * tw**2 / (c * b.ktw)
-    springs = float(np.sum(e[ok]))
-    corr = 0.0
-    if sim.law[CONSERVATIVE] != 0.0:
-        from nldem.bonds.conservative import correction_energy
-        corr = correction_energy(sim)
-    return springs, corr
-
-
 def release(sim, nu, strain=2e-4):
     """Impose x = x⁰ + ε (x⁰ − c) with ε = diag(−ν, −ν, 1)·(−strain) (axial compression) and zero
     velocities; the tangential histories and moments start at zero (no relative rotation)."""
@@ -152,7 +132,12 @@ def drift(count, nu, form, periods, samples_per_period=20, safety=0.7, extra=())
     for k in range(nsamp + 1):
         if k:
             sim.run(every)
-        s, c = stored_energy(sim)
+        # the leapfrog pairs ½ m v⁻·v⁺ with the positions the step's forces were computed at,
+        # x − Δt v (and the histories stored then): U there, not at the new positions
+        x_new = sim.p.x.copy()
+        sim.p.x[:] = x_new - sim.dt * sim.p.v
+        s, c = stored_energy(sim)  # nldem.energy
+        sim.p.x[:] = x_new
         t.append(sim.time)
         ek.append(float(np.sum(sim.p.ke)) if k else sim.kinetic_energy())
         es.append(s)

@@ -14,7 +14,10 @@ closes to rounding. Terms [J]:
 * ``energy_external``: work of the walls (trapezoidal in their reaction) and of body forces;
 * ``energy_kinetic``: translational and rotational (the measure above);
 * ``energy_bonds``: elastic work done on the intact bonds (normal, tangential, moments and the
-  non-local terms; not a state function with the non-local terms, which derive from no potential);
+  non-local terms; not a state function with the paper's non-local terms, which derive from no
+  potential; with ``bonds.formulation = "conservative"`` it includes the work of the correction
+  energy's forces, and the sum is path-independent up to the integrator's rounding:
+  :func:`stored_energy` gives the state functions);
 * ``energy_contacts``: elastic work on unbonded contacts, broken bonds in contact and wall
   contacts, less what friction dissipated there;
 * ``energy_viscous``, ``energy_local_damping``, ``energy_friction``: dissipated by the dashpots
@@ -63,3 +66,30 @@ def budget(sim) -> dict:
     out["energy_residual"] = (out["energy_external"] + sim.energy_initial
                               - sum(out[k] for k in TERMS[1:]))
     return out
+
+
+def stored_energy(sim) -> tuple[float, float]:
+    """The elastic energy the intact bonds hold now [J], as state functions (not the work-based
+    ``energy_bonds``): (springs and moments, ½ k_n δ² + ½ |F_t|²/k_t + ½ |M_bend|²/(c k_b) +
+    ½ M_tw²/(c k_tw) (c the moment coefficient), the conservative formulation's correction
+    energy Σ V_i W(E_i), 0 for "paper"). Walls and unbonded contacts are not included. With
+    the conservative formulation, kinetic + these is what an undamped free specimen conserves
+    (benchmarks/conservative.py drift)."""
+    from .material import CONSERVATIVE, MOMENTS_ON
+
+    b = sim.b
+    ok = b.intact == 1
+    d = np.linalg.norm(sim.p.x[b.i] - sim.p.x[b.j], axis=1)
+    delta = b.d0 - d
+    e = 0.5 * b.kn * delta**2 + 0.5 * np.einsum("ij,ij->i", b.ft, b.ft) / b.kt
+    c = sim.law[MOMENTS_ON]
+    if c != 0.0:
+        tw = np.einsum("ij,ij->i", b.moment, b.normal)
+        mb2 = np.einsum("ij,ij->i", b.moment, b.moment) - tw**2
+        e += 0.5 * mb2 / (c * b.kb) + 0.5 * tw**2 / (c * b.ktw)
+    corr = 0.0
+    if sim.law[CONSERVATIVE] != 0.0:
+        from .bonds.conservative import correction_energy
+
+        corr = correction_energy(sim)
+    return float(np.sum(e[ok])), corr

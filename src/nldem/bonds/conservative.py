@@ -25,7 +25,7 @@ the leapfrog conserves a shadow energy. E_i is frame-indifferent (a rigid rotati
 leaves it zero).
 
 A particle with fewer than :data:`MIN_BONDS` intact bonds, or an ill-conditioned G_i
-(det G_i < :data:`MIN_CONDITION` (tr G_i / 3)³), has no correction (``P.cons_ok = 0``): the
+(λ_min(G_i) < :data:`MIN_CONDITION` tr G_i / 3), has no correction (``P.cons_ok = 0``): the
 summary counts them. Bond damage (softening) does not scale the correction.
 
 D' makes the homogeneous (affine) response of springs + correction the isotropic continuum
@@ -40,13 +40,17 @@ import numpy as np
 from numba import njit, prange
 
 from .._vec import FASTMATH
+from ..failure.principal import principal_stresses
 from ..material import CONS_D, CONS_LAMBDA, CONS_MU
 
 #: fewest intact bonds a particle needs for its strain fit (3 fit F exactly, with no check)
 MIN_BONDS = 4
-#: smallest det G / (tr G / 3)³ of a well-posed fit (1 for an isotropic neighbourhood, 0 for a
-#: planar one)
-MIN_CONDITION = 1e-3
+#: smallest λ_min(G) / (tr G / 3) of a well-posed fit (1 for an isotropic neighbourhood, 0 for a
+#: planar one). The correction's stiffness on a neighbourhood grows as 1/λ_min(G): a poorly
+#: conditioned fit (a particle left with a few, nearly coplanar bonds as bonds break) would be
+#: stiff beyond the time step's limit (measured: the 2,000-sphere UCS test blew up at the peak
+#: with a bound of det G ≥ 1e-3 (tr G / 3)³, and ran through with this one)
+MIN_CONDITION = 0.2
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
@@ -122,7 +126,8 @@ def correction_strain(P, B, law):
         c22 = g00 * g11 - g01 * g01
         det = g00 * c00 + g01 * c01 + g02 * c02
         tr3 = (g00 + g11 + g22) / 3.0
-        if cnt < MIN_BONDS or det <= MIN_CONDITION * tr3 * tr3 * tr3:
+        lmin = principal_stresses(g00, g11, g22, g01, g12, g02)[2] if cnt >= MIN_BONDS else 0.0
+        if cnt < MIN_BONDS or lmin < MIN_CONDITION * tr3 or det <= 0.0:
             for a in range(3):
                 for c in range(3):
                     cq[p, a, c] = 0.0
@@ -221,6 +226,16 @@ VOIGT = ((0, 0), (1, 1), (2, 2), (1, 2), (0, 2), (0, 1))
 #: smallest eigenvalue of the correction's stiffness kept, relative to its largest (a guard:
 #: measured 0.3–0.9 on the shipped packings, where it never acts)
 MIN_EIGENVALUE = 1e-3
+#: how D' is set (bonds.conservative_moduli): the affine estimate, or that corrected by a static
+#: virtual compression test of the specimen
+CONSERVATIVE_MODULI = ("virtual_test", "affine")
+#: the virtual tests stop when E is within this fraction of the input and ν within this
+VT_TOLERANCE = 2e-3
+VT_MAX_SOLVES = 4
+#: Voigt (engineering shear strains) → Mandel scaling of a 6×6 stiffness: shear rows and
+#: columns × √2 (the Mandel form's eigenvalues are the stiffness's: 3K, 2μ for an isotropic one)
+_R = np.sqrt(np.array([1.0, 1.0, 1.0, 2.0, 2.0, 2.0]))
+_MANDEL = np.outer(_R, _R)
 
 
 def lame(young: float, poisson: float) -> tuple[float, float]:
@@ -282,33 +297,68 @@ def correction_stiffness(young: float, poisson: float, x0, bi, bj, volume, d0, k
     before the guard / the largest)."""
     d = isotropic_stiffness(*lame(young, poisson)) - network_stiffness(x0, bi, bj, volume, d0,
                                                                        kn, kt)
-    r = np.sqrt(np.array([1.0, 1.0, 1.0, 0.5, 0.5, 0.5]))  # Voigt → Mandel (shear strain / √2)
-    mandel = d * r[:, None] * r[None, :]
+    mandel = d * _MANDEL
     mandel = 0.5 * (mandel + mandel.T)
     w, q = np.linalg.eigh(mandel)
     ratio = float(w[0] / w[-1])
     if ratio < MIN_EIGENVALUE:
         w = np.maximum(w, MIN_EIGENVALUE * w[-1])
         mandel = (q * w) @ q.T
-    return mandel / (r[:, None] * r[None, :]), ratio
+    return mandel / _MANDEL, ratio
 
 
-def set_correction(sim, young: float, poisson: float) -> dict:
+def set_correction(sim, young: float, poisson: float, moduli: str = "virtual_test",
+                   tol: float = VT_TOLERANCE, max_solves: int = VT_MAX_SOLVES) -> dict:
     """Set the correction's stiffness D' (and its isotropic part (λ', μ'), for reports) in
-    ``sim``'s law table from its bonds (:func:`correction_stiffness`); the law must be the
-    conservative formulation. Returns {"stiffness": D', "lambda": λ', "mu": μ',
-    "min_eigenvalue_ratio": …}."""
+    ``sim``'s law table from its bonds; the law must be the conservative formulation.
+
+    moduli: "affine": D' of :func:`correction_stiffness` (the affine estimate);
+    "virtual_test": that, plus an isotropic increment (δλ, δμ) found by the static virtual
+    compression test of the specimen (:func:`nldem.bonds.virtual_test.compression_test`): from
+    the measured (E, ν), δ += (λ, μ)(E_in, ν_in) − (λ, μ)(E, ν), repeated until E is within
+    ``tol`` of the input and ν within ``tol`` (at most ``max_solves`` tests).
+    Returns {"stiffness": D', "lambda": λ', "mu": μ', "min_eigenvalue_ratio": …, "tests": [the
+    virtual tests' (E, ν) …]}."""
     from ..material import CONSERVATIVE
 
     if sim.law[CONSERVATIVE] == 0.0:
         raise ValueError("set_correction: the law is not the conservative formulation")
+    if moduli not in CONSERVATIVE_MODULI:
+        raise ValueError(f"moduli = {moduli!r}: one of {list(CONSERVATIVE_MODULI)}")
     p, b = sim.p, sim.b
-    d, ratio = correction_stiffness(young, poisson, p.x0, b.i, b.j, p.volume, b.d0, b.kn, b.kt)
+    d0, ratio = correction_stiffness(young, poisson, p.x0, b.i, b.j, p.volume, b.d0, b.kn, b.kt)
+    d = d0
+    tests = []
+    if moduli == "virtual_test":
+        from .virtual_test import compression_test
+
+        target = np.array(lame(young, poisson))
+        delta = np.zeros(2)
+        for _ in range(max_solves):
+            sim.law[CONS_D:CONS_D + 36] = d.ravel()
+            r = compression_test(sim)
+            e, nu = r["young_modulus"], r["poisson_ratio"]
+            tests.append({"young_modulus": e, "poisson_ratio": nu, "iterations": r["iterations"]})
+            if abs(e / young - 1.0) < tol and abs(nu - poisson) < tol:
+                break
+            delta += target - np.array(lame(e, nu))
+            d = d0 + isotropic_stiffness(*delta)
+        else:
+            sim.law[CONS_D:CONS_D + 36] = d.ravel()
+            r = compression_test(sim)
+            tests.append({"young_modulus": r["young_modulus"],
+                          "poisson_ratio": r["poisson_ratio"], "iterations": r["iterations"]})
+        w = np.linalg.eigvalsh(0.5 * (d + d.T) * _MANDEL)
+        ratio = min(ratio, float(w[0] / w[-1]))
+        if w[0] <= 0.0:
+            raise ValueError("set_correction: the virtual test asked for a correction that is "
+                             "not positive definite; use moduli = 'affine'")
     lam, mu = isotropic_part(d)
     sim.law[CONS_D:CONS_D + 36] = d.ravel()
     sim.law[CONS_LAMBDA] = lam
     sim.law[CONS_MU] = mu
-    return {"stiffness": d, "lambda": lam, "mu": mu, "min_eigenvalue_ratio": ratio}
+    return {"stiffness": d, "lambda": lam, "mu": mu, "min_eigenvalue_ratio": ratio,
+            "tests": tests}
 
 
 def correction_energy(sim) -> float:

@@ -107,7 +107,8 @@ def build(cfg):
     if opts.formulation == "conservative":  # its moduli from the bonds (nldem.bonds.conservative)
         from ..bonds.conservative import set_correction
 
-        set_correction(sim, mat.young_modulus, mat.poisson_ratio)
+        sim.conservative_setup = set_correction(sim, mat.young_modulus, mat.poisson_ratio,
+                                                cfg["bonds"]["conservative_moduli"])
     if fail["softening"] != "none":  # softening bonds (nldem.failure.softening)
         sim.set_softening(fail["softening"], fail["fracture_energy"], fail["crack_area_share"])
     scen.start(sim)
@@ -558,7 +559,10 @@ def _conservative_summary(sim) -> dict:
     from ..bonds.conservative import correction_strain
 
     correction_strain(sim.p.kernel(), sim.b.kernel(), sim.law)
-    return {"conservative_lambda": float(sim.law[CONS_LAMBDA]),
+    tests = getattr(sim, "conservative_setup", {}).get("tests", [])
+    extra = {"conservative_virtual_tests": [[t["young_modulus"], t["poisson_ratio"]]
+                                            for t in tests]} if tests else {}
+    return {**extra, "conservative_lambda": float(sim.law[CONS_LAMBDA]),
             "conservative_mu": float(sim.law[CONS_MU]),
             "conservative_unfitted": int(np.count_nonzero(sim.p.cons_ok == 0))}
 

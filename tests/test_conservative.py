@@ -1,0 +1,214 @@
+"""bonds.formulation = "conservative" (issue 21 item 3, nldem.bonds.conservative): the fitted
+strain and correction stress of an affine field, forces = −∇U, a symmetric stiffness, energy
+conserved undamped, and the elastic E, ν of the input without calibration."""
+import numpy as np
+import pytest
+
+from nldem.assembly._kernels import gather
+from nldem.bonds._kernels import bond_forces
+from nldem.bonds.build import build_bonds
+from nldem.bonds.conservative import (correction_energy, correction_stiffness, correction_strain,
+                                      isotropic_part, isotropic_stiffness, lame,
+                                      network_stiffness)
+from nldem.bonds.setup import set_stiffness
+from nldem.errors import ConfigError
+from nldem.io.config import load_config
+from nldem.material import CONS_D, LawOptions, Material
+from nldem.simulation import Simulation
+from nldem.state import BondState, ParticleState
+from nldem.testing import fcc_block
+from nldem.walls.plane import WallSet
+
+R = 1e-3
+LAM, MU = 3e9, 2e9
+
+
+def lattice(jitter=0.0, seed=0, n=(3, 3, 3), lam=LAM, mu=MU):
+    """A bonded FCC block (nearest neighbours), conservative law with an isotropic D' (λ', μ'),
+    undamped; ``jitter``: random offsets of the reference centres [× R]."""
+    x = fcc_block(*n, radius=R)
+    x = x + jitter * R * np.random.default_rng(seed).uniform(-1, 1, x.shape)
+    r = np.full(len(x), R)
+    bi, bj, d0 = build_bonds(x, r, 0.1 * R)
+    m = np.full(len(x), 1e-5)
+    p = ParticleState(x=x, r=r, m=m, inertia=0.4 * m * r**2,
+                      volume=np.full(len(x), (2 * np.sqrt(2) * R) ** 3 / 4))
+    b = BondState(i=bi, j=bj, d0=d0, area=np.full(len(bi), np.pi * R * R))
+    set_stiffness(b, Material())
+    nrm = x[bi] - x[bj]
+    b.normal[:] = nrm / np.linalg.norm(nrm, axis=1)[:, None]
+    law = LawOptions(restitution=1.0, formulation="conservative").table(Material())
+    law[CONS_D:CONS_D + 36] = isotropic_stiffness(lam, mu).ravel()
+    return Simulation(p, b, WallSet([], p.n), law, 1e-8)
+
+
+def forces(sim, u, theta=None):
+    """(forces [3N], torques [3N]) of one kernel pass at displacements u and rotations θ from
+    the reference: positions x⁰ + u, the tangential springs and moments of the increment u, θ
+    (zero histories, velocities u/Δt, θ/Δt)."""
+    p, b, dt = sim.p, sim.b, sim.dt
+    p.x[:] = p.x0 + u
+    p.v[:] = u / dt
+    p.w[:] = 0.0 if theta is None else theta / dt
+    b.ft[:] = 0.0
+    b.moment[:] = 0.0
+    d = p.x0[b.i] - p.x0[b.j]
+    b.normal[:] = d / np.linalg.norm(d, axis=1)[:, None]
+    P, B = p.kernel(), b.kernel()
+    correction_strain(P, B, sim.law)
+    bond_forces(P, B, sim.law, dt)
+    gather(P, B, True)
+    return p.f.ravel().copy(), p.t.ravel().copy()
+
+
+def test_affine_field_gives_the_green_strain_and_the_correction_stress_exactly():
+    sim = lattice(jitter=0.05)
+    p = sim.p
+    h = np.array([[2e-4, 1e-4, -3e-5], [0.5e-4, -1e-4, 2e-5], [1e-5, 4e-5, 3e-4]])
+    p.x[:] = p.x0 + p.x0 @ h.T  # u = H x⁰ (an affine field, with a rotation part)
+    correction_strain(p.kernel(), sim.b.kernel(), sim.law)
+    e = 0.5 * (h + h.T + h.T @ h)
+    s = LAM * np.trace(e) * np.eye(3) + 2 * MU * e
+    ok = p.cons_ok == 1
+    assert ok.sum() >= 20  # the interior and most of the surface
+    assert np.allclose(p.cons_s[ok], s, rtol=0, atol=1e-9 * np.abs(s).max())
+    w = 0.5 * LAM * np.trace(e) ** 2 + MU * np.sum(e * e)
+    assert np.allclose(p.cons_u[ok], p.volume[ok] * w, rtol=1e-9)
+    # a rigid rotation (finite: 0.3 rad) gives no strain: frame-indifferent
+    c, sn = np.cos(0.3), np.sin(0.3)
+    rot = np.array([[c, -sn, 0], [sn, c, 0], [0, 0, 1]])
+    p.x[:] = p.x0 @ rot.T + 1e-3
+    correction_strain(p.kernel(), sim.b.kernel(), sim.law)
+    assert np.abs(p.cons_s[ok]).max() < 1e-12 * LAM
+
+
+def test_too_few_bonds_drop_the_particle_correction():
+    sim = lattice()
+    b = sim.b
+    # break all but three bonds of particle 0
+    mine = np.flatnonzero((b.i == 0) | (b.j == 0))
+    b.intact[mine[3:]] = 0
+    correction_strain(sim.p.kernel(), b.kernel(), sim.law)
+    assert sim.p.cons_ok[0] == 0 and np.all(sim.p.cons_q[0] == 0.0)
+
+
+def test_forces_are_minus_the_gradient_of_the_correction_energy():
+    sim = lattice(jitter=0.05)
+    b = sim.b
+    b.kn[:] = 0.0  # springs off: the forces are the correction's alone
+    b.kt[:] = 0.0
+    b.kb[:] = 0.0
+    b.ktw[:] = 0.0
+    u = 2e-6 * np.random.default_rng(1).standard_normal((sim.p.n, 3))  # non-affine, E ~ 1e-3
+    f, t = forces(sim, u)
+    assert np.abs(t).max() == 0.0  # no torque: the energy does not depend on the spins
+    assert np.abs(f.reshape(-1, 3).sum(axis=0)).max() < 1e-12 * np.abs(f).max()
+    h = 1e-10
+    for k in (0, 7, 3 * 13 + 2, 3 * 50 + 1, 3 * (sim.p.n - 1)):
+        du = np.zeros(3 * sim.p.n)
+        du[k] = h
+        sim.p.x[:] = sim.p.x0 + u + du.reshape(-1, 3)
+        up = correction_energy(sim)
+        sim.p.x[:] = sim.p.x0 + u - du.reshape(-1, 3)
+        dn = correction_energy(sim)
+        assert f[k] == pytest.approx(-(up - dn) / (2 * h), rel=1e-5, abs=1e-6 * np.abs(f).max())
+
+
+def test_assembled_stiffness_is_symmetric():
+    """The finite-difference Jacobian of all forces and torques (springs, moments and the
+    correction) about the reference, 48 jittered spheres: symmetric to rounding."""
+    sim = lattice(jitter=0.1, seed=2, n=(2, 2, 3), lam=6e9, mu=3.5e9)
+    n = sim.p.n
+    eps = 1e-9 * R
+    k = np.empty((6 * n, 6 * n))
+    for c in range(6 * n):
+        q = np.zeros(6 * n)
+        q[c] = eps if c < 3 * n else eps / R
+        up = np.concatenate(forces(sim, q[:3 * n].reshape(-1, 3), q[3 * n:].reshape(-1, 3)))
+        dn = np.concatenate(forces(sim, -q[:3 * n].reshape(-1, 3), -q[3 * n:].reshape(-1, 3)))
+        k[:, c] = -(up - dn) / (2 * eps)
+    k[3 * n:] /= R  # torques per R: the similarity that puts rotations (θ R) in metres
+    sym, anti = 0.5 * (k + k.T), 0.5 * (k - k.T)
+    assert np.linalg.norm(anti) < 1e-7 * np.linalg.norm(sym)
+    assert np.linalg.eigvalsh(sym)[0] > -1e-9 * np.abs(np.linalg.eigvalsh(sym)).max()
+    # the correction is a sizeable part of it (not a vacuous check)
+    kc = sim.law.copy()
+    sim.law[CONS_D:CONS_D + 36] = 0.0
+    q = np.zeros(6 * n)
+    q[5] = eps
+    f0 = np.concatenate(forces(sim, q[:3 * n].reshape(-1, 3)))
+    sim.law[:] = kc
+    f1 = np.concatenate(forces(sim, q[:3 * n].reshape(-1, 3)))
+    assert np.linalg.norm(f1 - f0) > 0.05 * np.linalg.norm(f1)
+
+
+def test_network_stiffness_isotropic_part_and_the_complement():
+    sim = lattice(jitter=0.1, seed=3, n=(4, 4, 4))
+    p, b = sim.p, sim.b
+    d = network_stiffness(p.x0, b.i, b.j, p.volume, b.d0, b.kn, b.kt)
+    v = p.volume.sum()
+    sn, st = np.sum(b.kn * b.d0**2) / v, np.sum(b.kt * b.d0**2) / v
+    assert isotropic_part(d) == pytest.approx(((sn - st) / 15, sn / 15 + st / 10), rel=1e-12)
+    # the affine energy of a strain: ½ e·D·e = Σ_b ½ k_n d² (n·ε·n)² + ½ k_t d² |ε n|_t² / V
+    eps = np.array([[1e-4, 2e-5, 0], [2e-5, -3e-5, 1e-5], [0, 1e-5, 5e-5]])
+    e6 = np.array([eps[0, 0], eps[1, 1], eps[2, 2], 2 * eps[1, 2], 2 * eps[0, 2], 2 * eps[0, 1]])
+    nv = p.x0[b.i] - p.x0[b.j]
+    nv /= np.linalg.norm(nv, axis=1)[:, None]
+    en = nv @ eps
+    nn = np.einsum("bi,bi->b", en, nv)
+    w = np.sum(0.5 * b.kn * b.d0**2 * nn**2 + 0.5 * b.kt * b.d0**2 * (np.sum(en**2, 1) - nn**2))
+    assert 0.5 * e6 @ d @ e6 == pytest.approx(w / v, rel=1e-12)
+    dc, ratio = correction_stiffness(40e9, 0.2, p.x0, b.i, b.j, p.volume, b.d0, b.kn, b.kt)
+    assert np.allclose(dc + d, isotropic_stiffness(*lame(40e9, 0.2)), rtol=0, atol=1e-3 * 40e9)
+
+
+def test_undamped_free_vibration_conserves_energy_and_the_paper_law_does_not():
+    """300 spheres, free, undamped, released from a uniform axial strain of 2e-4: kinetic +
+    springs + correction energy (benchmarks/conservative.py drift) over ≈ 5 periods of the axial
+    mode (312 steps). Measured: largest excursion 1.9e-5, drift of the mean −1.2e-5 (the
+    local law alone: the same); the paper's law (its lagged terms) gains ×34 in 300 steps
+    (the run stops at 100× the start)."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+    from conservative import drift
+
+    r = drift(300, 0.2, "conservative", 5, samples_per_period=10)
+    assert r["max_excursion_rel"] < 2e-4 and abs(r["drift_rel"]) < 2e-4, r
+    assert r["correction_share_at_start"] > 0.1
+    r = drift(300, 0.2, "paper", 5, samples_per_period=10)
+    assert r["drift_rel"] > 0.5, r
+
+
+SMALL = ["specimen.count=1000", "loading.hold=30", "output.vtk_frames=0", "output.plot=false",
+         "bonds.formulation=conservative"]
+
+
+@pytest.mark.parametrize("over,nu", [
+    ([], 0.2),  # measured 40.23 GPa, 0.2051 (seed 1: 40.06, 0.2026)
+    (["material.poisson_ratio=0.3"], 0.3),  # measured 39.92 GPa, 0.2994
+    # undamped: no damping warning, no energy-creation stop; measured 39.37 GPa, 0.2066
+    (["contact.restitution=1.0"], 0.2),
+])
+def test_elastic_modulus_and_poisson_ratio_without_calibration(tmp_path, over, nu):
+    from nldem.scenarios.runner import run
+
+    s = run("elastic", SMALL + over, out_dir=tmp_path, quiet=True)
+    assert s["young_modulus"] / 1e9 == pytest.approx(40.0, rel=0.02)
+    assert s["poisson_ratio"] == pytest.approx(nu, abs=0.01)
+    assert "warnings" not in s and "restarts" not in s
+    assert s["conservative_unfitted"] < 0.01 * s["particles"]
+    assert s["energy_balance_error"] < 1e-8
+
+
+def test_formulation_key_is_validated_and_turns_the_warning_off():
+    from nldem.stability import damping_warning
+
+    with pytest.raises(ConfigError, match="bonds.formulation"):
+        load_config("elastic", ["bonds.formulation=lagless"])
+    cfg = load_config("elastic", ["bonds.formulation=conservative", "contact.restitution=1.0"])
+    assert damping_warning(cfg) is None
+    assert damping_warning(load_config("elastic", ["contact.restitution=1.0"])) is not None
+    with pytest.raises(ValueError, match="formulation"):
+        LawOptions(formulation="lagless").table(Material())
