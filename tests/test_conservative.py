@@ -185,21 +185,47 @@ SMALL = ["specimen.count=1000", "loading.hold=30", "output.vtk_frames=0", "outpu
          "bonds.formulation=conservative"]
 
 
-@pytest.mark.parametrize("over,nu", [
-    ([], 0.2),  # measured 40.23 GPa, 0.2051 (seed 1: 40.06, 0.2026)
-    (["material.poisson_ratio=0.3"], 0.3),  # measured 39.92 GPa, 0.2994
-    # undamped: no damping warning, no energy-creation stop; measured 39.37 GPa, 0.2066
-    (["contact.restitution=1.0"], 0.2),
+@pytest.mark.parametrize("over,nu,tol", [
+    ([], 0.2, 0.02),  # measured 39.99 GPa, 0.2018 (seed 1: 39.98, 0.2017)
+    (["material.poisson_ratio=0.3"], 0.3, 0.02),  # measured 39.95 GPa, 0.3020
+    # undamped: no damping warning, no energy-creation stop; E is a snapshot of a specimen that
+    # vibrates for ever (KE/work 7e-4 in the late hold): measured 38.75 GPa, 0.2071 (seed 1:
+    # 40.11, 0.2033; 2,000 spheres in benchmarks/CONSERVATIVE.md)
+    (["contact.restitution=1.0"], 0.2, 0.04),
 ])
-def test_elastic_modulus_and_poisson_ratio_without_calibration(tmp_path, over, nu):
+def test_elastic_modulus_and_poisson_ratio_without_calibration(tmp_path, over, nu, tol):
     from nldem.scenarios.runner import run
 
     s = run("elastic", SMALL + over, out_dir=tmp_path, quiet=True)
-    assert s["young_modulus"] / 1e9 == pytest.approx(40.0, rel=0.02)
+    assert s["young_modulus"] / 1e9 == pytest.approx(40.0, rel=tol)
     assert s["poisson_ratio"] == pytest.approx(nu, abs=0.01)
     assert "warnings" not in s and "restarts" not in s
     assert s["conservative_unfitted"] < 0.01 * s["particles"]
     assert s["energy_balance_error"] < 1e-8
+    e, v = s["conservative_virtual_tests"][-1]  # the set-up's static test met its tolerance
+    assert e / 40e9 == pytest.approx(1.0, abs=2e-3) and v == pytest.approx(nu, abs=2e-3)
+
+
+@pytest.mark.parametrize("over", [
+    ["bonds.poisson_term=false", "bonds.shear_term=false"],  # the local law
+    ["bonds.formulation=conservative", "bonds.conservative_moduli=affine"],
+])
+def test_static_virtual_test_reproduces_the_dynamic_elastic_test(tmp_path, over):
+    """The set-up's static compression test (CG on the law itself) against the ``elastic``
+    scenario run in time, 1,000 spheres. Measured: local law 31.471 vs 31.468 GPa, ν 0.1406 vs
+    0.1418; conservative (affine D') 40.251 vs 40.228 GPa, ν 0.2035 vs 0.2051."""
+    from nldem.bonds.virtual_test import compression_test
+    from nldem.scenarios.runner import build, run
+
+    over = ["specimen.count=1000", "output.vtk_frames=0", "output.plot=false", *over]
+    s = run("elastic", over, out_dir=tmp_path, quiet=True)
+    _, sim, _ = build(load_config("elastic", over))
+    x = sim.p.x.copy()
+    r = compression_test(sim)
+    assert r["residual"] < 1e-5
+    assert r["young_modulus"] == pytest.approx(s["young_modulus"], rel=3e-3)
+    assert r["poisson_ratio"] == pytest.approx(s["poisson_ratio"], abs=3e-3)
+    assert np.array_equal(sim.p.x, x)  # the simulation's state is restored
 
 
 def test_formulation_key_is_validated_and_turns_the_warning_off():

@@ -10,6 +10,11 @@ strain, then held until it is at rest; E and ν are measured at equilibrium.
   for a homogeneous state). E = σ / |ε_zz|, ν = −ε_rr / ε_zz. E is also reported from the plate
   strain (plate approach / initial length), which includes the plate contacts.
 * Equilibrium: the kinetic energy at the end of the hold relative to the work done by the plates.
+  A specimen not at rest (the largest kinetic energy of the second half of the hold above
+  :data:`AT_REST` × the work: an undamped run, ``contact.restitution = 1``, vibrates for ever)
+  is measured by the means over the second half of the hold instead of the last state:
+  E = mean σ / |mean ε_zz|, ν = −mean ε_rr / mean ε_zz (history columns ``axial_strain_mid``,
+  ``radial_strain_mid``); ``elastic_measure`` says which ("hold_mean" or "last_state").
 """
 from __future__ import annotations
 
@@ -18,6 +23,11 @@ import math
 import numpy as np
 
 from .base import Scenario, plates_z
+
+#: above this late-hold kinetic energy / work the specimen is not at rest and E, ν come from the
+#: means over the second half of the hold (measured: 1e-6 at e = 0 at 2,000–4,000 spheres,
+#: 2e-4–8e-4 undamped)
+AT_REST = 1e-4
 
 
 def axial_and_radial_strain(x0, x, r, height_fraction=0.5):
@@ -39,7 +49,8 @@ def axial_and_radial_strain(x0, x, r, height_fraction=0.5):
 
 class Elastic(Scenario):
     name = "elastic"
-    columns = ("step", "time", "plate_strain", "stress", "kinetic_energy", "work")
+    columns = ("step", "time", "plate_strain", "stress", "kinetic_energy", "work",
+               "axial_strain_mid", "radial_strain_mid")
 
     def walls(self, specimen, packing):
         p = specimen.particles
@@ -69,9 +80,10 @@ class Elastic(Scenario):
         if not self.held and sim.time >= self.t_ramp:
             sim.walls.velocity[:] = 0.0
             self.held = True
+        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
         return {"step": sim.step_count, "time": sim.time, "plate_strain": self._plate_strain(sim),
                 "stress": self._stress(sim), "kinetic_energy": sim.kinetic_energy(),
-                "work": sim.work}
+                "work": sim.work, "axial_strain_mid": -ezz, "radial_strain_mid": err}
 
     def should_stop(self, sim, history) -> bool:
         return sim.time >= self.t_end
@@ -84,7 +96,13 @@ class Elastic(Scenario):
         ke = sim.kinetic_energy()
         hold = history["time"] >= self.t_ramp + 0.5 * (self.t_end - self.t_ramp)
         ke_ratio = float(np.max(history["kinetic_energy"][hold]) / max(sim.work, 1e-300)) if hold.any() else float("nan")
-        return {"young_modulus": sigma / abs(ezz), "poisson_ratio": -err / ezz,
+        young, poisson, measure = sigma / abs(ezz), -err / ezz, "last_state"
+        if ke_ratio > AT_REST:  # vibrating: the means over the second half of the hold
+            mz = -float(np.mean(history["axial_strain_mid"][hold]))
+            young = float(np.mean(history["stress"][hold])) / abs(mz)
+            poisson = -float(np.mean(history["radial_strain_mid"][hold])) / mz
+            measure = "hold_mean"
+        return {"young_modulus": young, "poisson_ratio": poisson, "elastic_measure": measure,
                 "young_modulus_plate_strain": e_plate, "axial_stress": sigma,
                 "axial_strain": ezz, "radial_strain": err,
                 "kinetic_energy_ratio": ke / max(sim.work, 1e-300),
