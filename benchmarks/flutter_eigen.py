@@ -30,6 +30,12 @@ zero load. Two linear laws bracket it:
   kernel, by T − F_t,old (computed here from the same arrays); the tangential force on i is then
   T − k_t Δu_t (the step's increment only), the torque still takes the spring part alone.
 
+Laws: ``none`` (local), ``poisson``, ``shear``, ``both`` (the paper's terms) and
+``conservative`` (``bonds.formulation = "conservative"``: the local law plus the correction
+energy of :mod:`nldem.bonds.conservative`, its stiffness set as a run sets it, by the virtual
+test; its particle strains are computed from the current positions in the step, so it has no
+lag and no σ dependence). benchmarks/CONSERVATIVE.md has its rows.
+
 Usage (the tables of benchmarks/RESULTS.md, "Flutter of the non-local law")::
 
     NUMBA_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 PYTHONPATH=src python benchmarks/flutter_eigen.py \
@@ -47,7 +53,7 @@ import numpy as np
 from nldem.assembly._kernels import finish_stress, gather
 from nldem.bonds._kernels import bond_forces
 from nldem.integrate._kernels import symplectic_euler
-from nldem.bonds.conservative import correction_strain, set_correction
+from nldem.bonds.conservative import correction_forces, correction_strain, set_correction
 from nldem.material import (CONSERVATIVE, GAMMA, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, YOUNG,
                             damping_ratio)
 from nldem.walls.plane import WallSet
@@ -161,6 +167,8 @@ class OneStep:
         if self.law[CONSERVATIVE] != 0.0:
             correction_strain(P, B, self.law)
         bond_forces(P, B, self.law, dt)
+        if self.law[CONSERVATIVE] != 0.0:
+            correction_forces(P, B, dt)
         if self.clip == "off" and self.law[SHEAR_ON] != 0.0:
             self._unclip(ft)
         gather(P, B, True)

@@ -7,7 +7,8 @@ import pytest
 from nldem.assembly._kernels import gather
 from nldem.bonds._kernels import bond_forces
 from nldem.bonds.build import build_bonds
-from nldem.bonds.conservative import (correction_energy, correction_stiffness, correction_strain,
+from nldem.bonds.conservative import (correction_energy, correction_forces, correction_stiffness,
+                                      correction_strain,
                                       isotropic_part, isotropic_stiffness, lame,
                                       network_stiffness)
 from nldem.bonds.setup import set_stiffness
@@ -57,6 +58,7 @@ def forces(sim, u, theta=None):
     P, B = p.kernel(), b.kernel()
     correction_strain(P, B, sim.law)
     bond_forces(P, B, sim.law, dt)
+    correction_forces(P, B, dt)
     gather(P, B, True)
     return p.f.ravel().copy(), p.t.ravel().copy()
 

@@ -20,7 +20,7 @@ from numba import njit, types
 
 from .assembly._kernels import finish_stress, gather, gather_energy
 from .bonds._kernels import bond_forces
-from .bonds.conservative import correction_strain
+from .bonds.conservative import correction_forces, correction_strain
 from .contacts._kernels import contact_forces, max_displacement_sq
 from .failure._kernels import break_bonds, particle_yield
 from .failure.surface import BOUND_TYPE, FN_TYPE
@@ -82,6 +82,8 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
         if conservative:
             correction_strain(P, B, law)
         bond_forces(P, B, law, dt)
+        if conservative:
+            correction_forces(P, B, dt)
         gather(P, B, True)
         # 5 unbonded contacts
         if S.has_contacts and nc > 0:

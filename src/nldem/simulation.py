@@ -9,7 +9,7 @@ One step of :meth:`Simulation.step`, in this order (the only place it is written
    previous step; bonds with f ≥ 0 break (events recorded);
 4. bond kernel: the non-local law with the previous step's tensors (per-bond forces/torques);
    with the conservative formulation, the particles' fitted strains of the current positions
-   first (:mod:`nldem.bonds.conservative`), and no tensors;
+   first and the correction's forces after (:mod:`nldem.bonds.conservative`), no tensors;
 5. contact kernel for unbonded pairs;
 6. gather bond and contact forces, torques and stress moments into particles (CSR, race-free);
 7. wall contacts (added per particle) and the wall reactions;
@@ -30,7 +30,7 @@ import numpy as np
 
 from .assembly._kernels import finish_stress, gather
 from .bonds._kernels import bond_forces, damping_coefficients
-from .bonds.conservative import correction_strain
+from .bonds.conservative import correction_forces, correction_strain
 from .material import CONSERVATIVE
 from .integrate._kernels import kinetic_energy, symplectic_euler
 from .integrate.timestep import critical_time_step
@@ -190,6 +190,8 @@ class Simulation:
         if self.law[CONSERVATIVE] != 0.0:                              # 4
             correction_strain(P, B, self.law)
         bond_forces(P, B, self.law, dt)                                # 4
+        if self.law[CONSERVATIVE] != 0.0:                              # 4
+            correction_forces(P, B, dt)
         gather(P, B, True)                                             # 6
         if self.contacts is not None:                                  # 5 + 6
             self.contacts.forces(P, self.law, dt)

@@ -17,12 +17,6 @@ averaged tensor of the last step, σ_b = ½(σ_i + σ_j), seed Eq. 5):
   motion, rotation included: m/(1 + mR²/I) with I = 0.4 m R²); both are constant per bond and
   precomputed once by :func:`damping_coefficients`.
 
-Conservative formulation (``bonds.formulation = "conservative"``, law slot CONSERVATIVE;
-:mod:`nldem.bonds.conservative`): the Poisson and shear terms are off and an intact bond adds
-the correction energy's force (Q_i + Q_j)(x⁰_j − x⁰_i) to the elastic force on i, at the
-centres (no torque), with Q from :func:`nldem.bonds.conservative.correction_strain` of this
-step's positions; its work is then part of the bond's energy accumulator.
-
 Softening (DESIGN §6.4, :mod:`nldem.failure.softening`): a bond whose onset the break check
 recorded (B.w0[b] = κ0 > 0) carries the damage D(κ) of :func:`nldem.bonds._law.damage_of`, κ the
 largest effective opening w = √(⟨u_n⟩² + |F_t⁰|²/(k_n k_t)) since onset (F_t⁰ the undamaged
@@ -55,9 +49,8 @@ from .._pair import (TANGENTIAL_MASS, add3, body_power, carry, contact_velocity,
                      spring_increment, tangential_part)
 from .._vec import FASTMATH, row3, store3
 from ..assembly._kernels import store_interaction
-from ..material import (BROKEN_POISSON, CONSERVATIVE, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON,
-                        SHEAR_TORQUE, SOFTENING)
-from .conservative import correction_force
+from ..material import (BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE,
+                        SOFTENING)
 from ._law import (bending_twisting, bond_tensor, damage_of, effective_opening, extra_shear,
                    normal_force, traction)
 
@@ -118,9 +111,6 @@ def bond_forces(P, B, law, dt):
     kappa = B.kappa
     damage = B.damage
     d_soft = B.d_soft
-    conservative = law[CONSERVATIVE]
-    cons_q = P.cons_q
-    x0 = P.x0
     for b in prange(B.i.shape[0]):
         i = B.i[b]
         j = B.j[b]
@@ -221,9 +211,6 @@ def bond_forces(P, B, law, dt):
              ft[2] - ct * dvt[2] + shear_torque * fx[2])
         ti, tj = lever_torques(n, ai, aj, q)
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), add3(ft, fx))
-        if conservative != 0.0 and B.intact[b] == 1:
-            # the correction energy's force (nldem.bonds.conservative), at the centres: no torque
-            elastic = add3(elastic, correction_force(cons_q, x0, i, j))
         ti = add3(ti, mom)
         tj = (tj[0] - mom[0], tj[1] - mom[1], tj[2] - mom[2])
         # energy: elastic work on the bond, viscous dissipation, friction of a sliding contact.

@@ -19,8 +19,9 @@ reference configuration:
 −∂U/∂x is a sum over bonds: with Q_i = V_i F_i S_i G_i⁻¹ (S_i = ∂W/∂E, the correction stress),
 bond (i, j) adds (Q_i + Q_j) Δx⁰_ij to the force on i and the opposite to j, at the centres (the
 energy does not depend on the spins, so no torque). Two passes per step:
-:func:`correction_strain` (particles, from the current positions) and the bond kernel
-(:func:`nldem.bonds._kernels.bond_forces`). Nothing is lagged, so the stiffness is symmetric and
+:func:`correction_strain` (particles, from the current positions) and, after the bond kernel
+(:func:`nldem.bonds._kernels.bond_forces`, the local springs, untouched: the paper's law stays
+bit-for-bit what it was), :func:`correction_forces` (bonds). Nothing is lagged, so the stiffness is symmetric and
 the leapfrog conserves a shadow energy. E_i is frame-indifferent (a rigid rotation of any size
 leaves it zero).
 
@@ -218,6 +219,37 @@ def correction_force(cq, x0, i, j):
             + (cq[i, 1, 2] + cq[j, 1, 2]) * rz,
             (cq[i, 2, 0] + cq[j, 2, 0]) * rx + (cq[i, 2, 1] + cq[j, 2, 1]) * ry
             + (cq[i, 2, 2] + cq[j, 2, 2]) * rz)
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def correction_forces(P, B, dt):
+    """Pass 2 of the conservative formulation, right after the bond kernel
+    (:func:`nldem.bonds._kernels.bond_forces`, which it leaves as the paper's law has it): add
+    each intact bond's correction force (:func:`correction_force`) to its elastic force on i
+    (``B.force``, what the gather, the stress tensor and the next step's work read), and its work
+    to ``B.energy``. Trapezoidal like every work of :mod:`nldem.energy`: −½ Δt (f⁻ + f⁺)·(v_i −
+    v_j); the f⁻ half is already in the bond kernel's, whose "last step's force" is ``B.force``
+    with this correction in it, so only −½ Δt f⁺·(v_i − v_j) is added here. A prange over bonds;
+    each iteration writes bond b's slots only."""
+    x0 = P.x0
+    v = P.v
+    cq = P.cons_q
+    force = B.force
+    energy = B.energy
+    intact = B.intact
+    bi = B.i
+    bj = B.j
+    for b in prange(bi.shape[0]):
+        if intact[b] != 1:
+            continue
+        i = bi[b]
+        j = bj[b]
+        fx, fy, fz = correction_force(cq, x0, i, j)
+        force[b, 0] += fx
+        force[b, 1] += fy
+        force[b, 2] += fz
+        energy[b] -= 0.5 * dt * (fx * (v[i, 0] - v[j, 0]) + fy * (v[i, 1] - v[j, 1])
+                                 + fz * (v[i, 2] - v[j, 2]))
 
 
 # ---------------------------------------------------------------------- the moduli

@@ -71,7 +71,7 @@ class StiffnessOperator:
         from ..assembly._kernels import gather
         from ..material import CONSERVATIVE
         from ._kernels import bond_forces
-        from .conservative import correction_strain
+        from .conservative import correction_forces, correction_strain
 
         sim, n = self.sim, self.n
         p, b, dt = sim.p, sim.b, sim.dt
@@ -92,6 +92,8 @@ class StiffnessOperator:
         if self.law[CONSERVATIVE] != 0.0:
             correction_strain(P, B, self.law)
         bond_forces(P, B, self.law, dt)
+        if self.law[CONSERVATIVE] != 0.0:
+            correction_forces(P, B, dt)
         gather(P, B, True)
         self.calls += 1
         return -np.concatenate([p.f.ravel(), p.t.ravel()]) / s
