@@ -204,6 +204,10 @@ class ParticleState(ArrayState):
         Field("cons_u", F8, (), "correction energy V_i W(E_i) [J]", checkpoint=False),
         Field("cons_ok", I8, (), "1: the strain fit of the particle is well posed (≥ 4 intact "
               "bonds, well-conditioned G_i); 0: no correction for it", checkpoint=False),
+        Field("cons_ginv", F8, (6,), "G_i⁻¹ of the fit (xx yy zz xy yz xz) [1/m²], kept while "
+              "the particle's intact bonds do not change", checkpoint=False),
+        Field("cons_nb", I8, (), "intact bonds of the particle when cons_ginv was computed "
+              "(−1: not yet)", checkpoint=False, default=lambda s, n: np.full(n, -1, dtype=IDX)),
     )
 
     @property

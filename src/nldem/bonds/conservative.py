@@ -54,11 +54,62 @@ MIN_BONDS = 4
 MIN_CONDITION = 0.2
 
 
+@njit(cache=True, fastmath=FASTMATH)
+def fit_gram(p, x0, ptr, ent, bi, bj, intact, cnt, ginv, ok):
+    """G_p = Σ r0 ⊗ r0 over p's ``cnt`` intact bonds: write G_p⁻¹ into ginv[p] (xx yy zz xy yz
+    xz) and ok[p] = 1, or ok[p] = 0 when the fit is not well posed (fewer than MIN_BONDS bonds,
+    λ_min(G) < MIN_CONDITION tr G / 3)."""
+    g00 = 0.0
+    g11 = 0.0
+    g22 = 0.0
+    g01 = 0.0
+    g12 = 0.0
+    g02 = 0.0
+    for k in range(ptr[p], ptr[p + 1]):
+        b = ent[k]
+        if intact[b] == 0:
+            continue
+        o = bj[b] if bi[b] == p else bi[b]
+        rx = x0[o, 0] - x0[p, 0]
+        ry = x0[o, 1] - x0[p, 1]
+        rz = x0[o, 2] - x0[p, 2]
+        g00 += rx * rx
+        g11 += ry * ry
+        g22 += rz * rz
+        g01 += rx * ry
+        g12 += ry * rz
+        g02 += rx * rz
+    c00 = g11 * g22 - g12 * g12
+    c01 = g02 * g12 - g01 * g22
+    c02 = g01 * g12 - g11 * g02
+    c11 = g00 * g22 - g02 * g02
+    c12 = g01 * g02 - g00 * g12
+    c22 = g00 * g11 - g01 * g01
+    det = g00 * c00 + g01 * c01 + g02 * c02
+    tr3 = (g00 + g11 + g22) / 3.0
+    lmin = principal_stresses(g00, g11, g22, g01, g12, g02)[2] if cnt >= MIN_BONDS else 0.0
+    if cnt < MIN_BONDS or lmin < MIN_CONDITION * tr3 or det <= 0.0:
+        ok[p] = 0
+        for c in range(6):
+            ginv[p, c] = 0.0
+        return
+    inv = 1.0 / det
+    ginv[p, 0] = c00 * inv
+    ginv[p, 1] = c11 * inv
+    ginv[p, 2] = c22 * inv
+    ginv[p, 3] = c01 * inv
+    ginv[p, 4] = c12 * inv
+    ginv[p, 5] = c02 * inv
+    ok[p] = 1
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
 def correction_strain(P, B, law):
     """Pass 1 of the conservative formulation (module docstring): for every particle, from the
     current positions and its intact bonds, write P.cons_q (Q_i), P.cons_s (S_i), P.cons_u
-    (V_i W(E_i)) and P.cons_ok. A prange over particles; each iteration writes row p only."""
+    (V_i W(E_i)); G_i⁻¹ and the fit's check (P.cons_ginv, P.cons_ok) are recomputed only when
+    the particle's count of intact bonds changed (P.cons_nb: bonds only break). A prange over
+    particles; each iteration writes row p only."""
     x = P.x
     x0 = P.x0
     vol = P.volume
@@ -66,6 +117,8 @@ def correction_strain(P, B, law):
     cs = P.cons_s
     cu = P.cons_u
     cok = P.cons_ok
+    cginv = P.cons_ginv
+    cnb = P.cons_nb
     ptr = B.ptr
     ent = B.ent
     bi = B.i
@@ -74,13 +127,7 @@ def correction_strain(P, B, law):
     dm = law[CONS_D:CONS_D + 36]
     n = x.shape[0]
     for p in prange(n):
-        # G = Σ r0 ⊗ r0 and D = Σ du ⊗ r0 (du = r − r0 the relative displacement)
-        g00 = 0.0
-        g11 = 0.0
-        g22 = 0.0
-        g01 = 0.0
-        g12 = 0.0
-        g02 = 0.0
+        # D = Σ du ⊗ r0 over the intact bonds (du = r − r0 the relative displacement)
         d00 = 0.0
         d01 = 0.0
         d02 = 0.0
@@ -102,12 +149,6 @@ def correction_strain(P, B, law):
             ux = (x[o, 0] - x[p, 0]) - rx
             uy = (x[o, 1] - x[p, 1]) - ry
             uz = (x[o, 2] - x[p, 2]) - rz
-            g00 += rx * rx
-            g11 += ry * ry
-            g22 += rz * rz
-            g01 += rx * ry
-            g12 += ry * rz
-            g02 += rx * rz
             d00 += ux * rx
             d01 += ux * ry
             d02 += ux * rz
@@ -118,31 +159,22 @@ def correction_strain(P, B, law):
             d21 += uz * ry
             d22 += uz * rz
             cnt += 1
-        # G⁻¹ by cofactors (G symmetric)
-        c00 = g11 * g22 - g12 * g12
-        c01 = g02 * g12 - g01 * g22
-        c02 = g01 * g12 - g11 * g02
-        c11 = g00 * g22 - g02 * g02
-        c12 = g01 * g02 - g00 * g12
-        c22 = g00 * g11 - g01 * g01
-        det = g00 * c00 + g01 * c01 + g02 * c02
-        tr3 = (g00 + g11 + g22) / 3.0
-        lmin = principal_stresses(g00, g11, g22, g01, g12, g02)[2] if cnt >= MIN_BONDS else 0.0
-        if cnt < MIN_BONDS or lmin < MIN_CONDITION * tr3 or det <= 0.0:
+        if cnt != cnb[p]:  # the intact bonds changed (or first call): G⁻¹ and the check anew
+            fit_gram(p, x0, ptr, ent, bi, bj, intact, cnt, cginv, cok)
+            cnb[p] = cnt
+        if cok[p] == 0:
             for a in range(3):
                 for c in range(3):
                     cq[p, a, c] = 0.0
                     cs[p, a, c] = 0.0
             cu[p] = 0.0
-            cok[p] = 0
             continue
-        inv = 1.0 / det
-        i00 = c00 * inv
-        i01 = c01 * inv
-        i02 = c02 * inv
-        i11 = c11 * inv
-        i12 = c12 * inv
-        i22 = c22 * inv
+        i00 = cginv[p, 0]
+        i11 = cginv[p, 1]
+        i22 = cginv[p, 2]
+        i01 = cginv[p, 3]
+        i12 = cginv[p, 4]
+        i02 = cginv[p, 5]
         # displacement gradient H = D G⁻¹
         h00 = d00 * i00 + d01 * i01 + d02 * i02
         h01 = d00 * i01 + d01 * i11 + d02 * i12
@@ -175,7 +207,6 @@ def correction_strain(P, B, law):
         s01 = dm[30] * v0 + dm[31] * v1 + dm[32] * v2 + dm[33] * v3 + dm[34] * v4 + dm[35] * v5
         v = vol[p]
         cu[p] = 0.5 * v * (s00 * v0 + s11 * v1 + s22 * v2 + s12 * v3 + s02 * v4 + s01 * v5)
-        cok[p] = 1
         cs[p, 0, 0] = s00
         cs[p, 1, 1] = s11
         cs[p, 2, 2] = s22
