@@ -81,12 +81,9 @@ class LawOptions:
     softening: str = "none"  # "linear", "exponential" (nldem.failure.softening)
     #: "paper": the seed's Poisson and shear terms (lagged tensors); "conservative": local
     #: springs + the per-particle strain energy of nldem.bonds.conservative (the two terms off)
+    #: (its stiffness is set in the table at build, from the bonds:
+    #: nldem.bonds.conservative.set_correction)
     formulation: str = "paper"
-    #: (λ', μ') of the conservative correction [Pa] (its isotropic part, for reports) and its
-    #: 6×6 stiffness; set at build from the bonds (nldem.bonds.conservative.set_correction)
-    cons_lambda: float = 0.0
-    cons_mu: float = 0.0
-    cons_stiffness: object = None
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -112,8 +109,4 @@ class LawOptions:
             t[POISSON_ON] = 0.0
             t[SHEAR_ON] = 0.0
             t[CONSERVATIVE] = 1.0
-            t[CONS_LAMBDA] = self.cons_lambda
-            t[CONS_MU] = self.cons_mu
-            if self.cons_stiffness is not None:
-                t[CONS_D:CONS_D + 36] = np.asarray(self.cons_stiffness, dtype=np.float64).ravel()
         return t
