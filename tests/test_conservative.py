@@ -240,3 +240,29 @@ def test_formulation_key_is_validated_and_turns_the_warning_off():
     assert damping_warning(load_config("elastic", ["contact.restitution=1.0"])) is not None
     with pytest.raises(ValueError, match="formulation"):
         LawOptions(formulation="lagless").table(Material())
+
+
+def test_conservative_ucs_restart_is_bit_for_bit(tmp_path):
+    """A 300-sphere UCS run with breaks, interrupted half way and resumed, ends as the
+    uninterrupted run (the cached fits are rebuilt from the restored bonds)."""
+    import json
+
+    from nldem.io.history import read_history
+    from nldem.scenarios.runner import Interrupted, run
+
+    tiny = ["specimen.count=300", "loading.velocity=0.5", "output.vtk_frames=0",
+            "output.plot=false", "output.progress=false", "bonds.formulation=conservative"]
+    full = run("ucs", tiny, out_dir=tmp_path / "full", quiet=True)
+    with pytest.raises(Interrupted):
+        run("ucs", tiny, out_dir=tmp_path / "part", quiet=True,
+            stop_after_steps=10 * (full["steps"] // 20))
+    assert json.loads((tmp_path / "part" / "summary.json").read_text())["complete"] is False
+    resumed = run(None, out_dir=tmp_path / "part", quiet=True, resume=True)
+    assert resumed["broken_bonds"] == full["broken_bonds"] > 0
+    assert resumed["peak_stress"] == full["peak_stress"]
+    assert resumed["conservative_mu"] == full["conservative_mu"]
+    h1 = read_history(tmp_path / "full" / "history.csv")
+    h2 = read_history(tmp_path / "part" / "history.csv")
+    for k in h1:
+        np.testing.assert_array_equal(h1[k], h2[k])
+    assert full["energy_balance_error"] < 1e-6
