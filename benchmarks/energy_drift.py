@@ -1,4 +1,5 @@
-"""Energy drift of an undamped elastic specimen, non-local terms on and off (issue 15, item 2).
+"""Energy drift of an undamped elastic specimen, non-local terms on and off, and the conservative
+formulation (issue 15, item 2; issue 21 item 3).
 
     NUMBA_NUM_THREADS=1 python benchmarks/energy_drift.py [N] [--transits T]
 
@@ -8,7 +9,9 @@ cylinder to the scenario's strain, then hold for T wave transits; driven here by
 transits of the hold: the mean kinetic energy relative to the first window, and at the end the
 energy budget (it closes by construction: the residual shows the bookkeeping) and the work the
 bonds have done on the particles during the hold, −ΔW_bonds, which a conservative law would
-return within a period.
+return within a period. The third row is ``bonds.formulation = "conservative"``; its total
+energy as state functions over 100 periods of a free specimen is
+``benchmarks/conservative.py drift`` (benchmarks/CONSERVATIVE.md).
 """
 from __future__ import annotations
 
@@ -21,8 +24,9 @@ from nldem.io.config import load_config
 from nldem.scenarios.runner import build
 
 
-def hold_drift(n: int, nonlocal_on: bool, transits: float) -> dict:
-    over = [f"specimen.count={n}", "contact.restitution=1.0", f"loading.hold={transits}"]
+def hold_drift(n: int, nonlocal_on: bool, transits: float, formulation: str = "paper") -> dict:
+    over = [f"specimen.count={n}", "contact.restitution=1.0", f"loading.hold={transits}",
+            f"bonds.formulation={formulation}"]
     if not nonlocal_on:
         over += ["bonds.poisson_term=false", "bonds.shear_term=false"]
     scen, sim, _ = build(load_config("elastic", over))
@@ -41,7 +45,8 @@ def hold_drift(n: int, nonlocal_on: bool, transits: float) -> dict:
     e = sim.energy()
     env = np.array(env)
     rate = float(np.exp(np.mean(np.diff(np.log(env[1:]))))) if len(env) > 2 else float("nan")
-    return {"n": sim.p.n, "nonlocal": nonlocal_on, "windows": len(env),
+    return {"n": sim.p.n, "nonlocal": nonlocal_on, "formulation": formulation,
+            "windows": len(env),
             "window_s": window * sim.dt, "mean_ke_rel": (env / env[0]).round(4).tolist(),
             "growth_per_window": rate, "external_work_J": e["energy_external"],
             "work_by_bonds_during_hold_J": -(e["energy_bonds"] - e0["energy_bonds"]),
@@ -54,8 +59,8 @@ def main(argv=None) -> int:
     ap.add_argument("n", nargs="?", type=int, default=2000)
     ap.add_argument("--transits", type=float, default=20.0)
     a = ap.parse_args(argv)
-    for nl in (False, True):
-        print(json.dumps(hold_drift(a.n, nl, a.transits)))
+    for nl, form in ((False, "paper"), (True, "paper"), (True, "conservative")):
+        print(json.dumps(hold_drift(a.n, nl, a.transits, form)))
     return 0
 
 

@@ -56,3 +56,17 @@ def test_local_law_is_neutral_and_poisson_term_needs_damping(sim):
     r1 = fe.rate(sim, "poisson", 0.25, "code")[0]
     assert r0 * sim.dt > 1e-4      # grows per step, undamped
     assert r1 < 0.0                # decays with γ = 0.25
+
+
+def test_conservative_law_is_neutral_and_its_stiffness_symmetric(sim):
+    """bonds.formulation = "conservative": no eigenvalue of the undamped step grows (as the local
+    law), and the lag-free stiffness is symmetric to rounding while the correction adds a
+    sizeable symmetric part (measured at 150 spheres: growth 1e-3/s, FD noise; anti/sym 1.5e-10,
+    the correction 5.4% of ‖K_local‖)."""
+    J = fe.OneStep(sim, "conservative", 0.0).jacobian()
+    assert np.abs(np.abs(np.linalg.eigvals(J)).max() - 1.0) < 1e-6
+    ref = fe.symmetry_report(sim, "none")["K"]
+    r = fe.symmetry_report(sim, "conservative", ref=ref)
+    assert r["anti/sym"] < 1e-8
+    assert r["anti(dK)/|K_local|"] < 1e-8 < 0.01 < r["sym(dK)/|K_local|"]
+    assert r["min_eig_symK"] > -1e-10
