@@ -29,11 +29,14 @@ A particle with fewer than :data:`MIN_BONDS` intact bonds, or an ill-conditioned
 (λ_min(G_i) < :data:`MIN_CONDITION` tr G_i / 3), has no correction (``P.cons_ok = 0``): the
 summary counts them. Bond damage (softening) does not scale the correction.
 
-D' makes the homogeneous (affine) response of springs + correction the isotropic continuum
-with the input E and ν: it is the target stiffness minus the local network's affine (Voigt)
-stiffness from the bond fabric (:func:`network_stiffness`), anisotropy included
-(:func:`correction_stiffness`) — no calibration. Its isotropic part (λ', μ') is reported; for
-an isotropic fabric D' is isotropic, W = ½ λ' (tr E)² + μ' E:E, S = λ' tr E I + 2μ' E.
+D' is set without calibration (:func:`set_correction`, ``bonds.conservative_moduli``). The
+affine estimate (:func:`correction_stiffness`): the isotropic target stiffness of (E, ν) minus
+the local network's affine (Voigt) stiffness from the bond fabric (:func:`network_stiffness`),
+anisotropy included, so that the affine response of springs + correction is the target. It
+ignores the packing's non-affine relaxation (E 0.7–2.7% low); by default a static virtual
+compression test of the specimen (:mod:`nldem.bonds.virtual_test`) then adds an isotropic
+increment until its E and ν are the input's. The isotropic part (λ', μ') of D' is reported;
+for an isotropic D', W = ½ λ' (tr E)² + μ' E:E and S = λ' tr E I + 2μ' E.
 """
 from __future__ import annotations
 
