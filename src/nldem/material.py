@@ -23,7 +23,15 @@ SHEAR_MOD = 8     # shear modulus G [Pa]
 HERTZ = 9         # 1.0: Hertz–Mindlin law for unbonded contacts, 0.0: linear
 BROKEN_POISSON = 10  # 1.0: broken bonds in compression keep the Poisson term (DESIGN §1.10: off)
 SOFTENING = 11    # softening law after onset: 0 none (brittle), 1 linear, 2 exponential
-NLAW = 12
+CONSERVATIVE = 12  # 1.0: bonds.formulation = "conservative" (nldem.bonds.conservative)
+CONS_LAMBDA = 13  # λ' of the conservative correction energy [Pa]
+CONS_MU = 14      # μ' of the conservative correction energy [Pa]
+CONS_D = 15       # 36 slots: the correction's 6×6 stiffness D' [Pa], row-major, strains
+                  # (E_xx, E_yy, E_zz, 2E_yz, 2E_xz, 2E_xy) (nldem.bonds.conservative)
+NLAW = 51
+
+#: the formulations of the non-local terms (bonds.formulation)
+FORMULATIONS = ("paper", "conservative")
 
 #: codes of the softening laws in the SOFTENING slot (nldem.failure.softening)
 SOFTENING_LAWS = {"none": 0.0, "linear": 1.0, "exponential": 2.0}
@@ -71,6 +79,11 @@ class LawOptions:
     symmetrisation: str = "average"  # or "max_magnitude"
     broken_poisson: bool = False
     softening: str = "none"  # "linear", "exponential" (nldem.failure.softening)
+    #: "paper": the seed's Poisson and shear terms (lagged tensors); "conservative": local
+    #: springs + the per-particle strain energy of nldem.bonds.conservative (the two terms off)
+    #: (its stiffness is set in the table at build, from the bonds:
+    #: nldem.bonds.conservative.set_correction)
+    formulation: str = "paper"
 
     def table(self, material: Material) -> np.ndarray:
         """The float64 table read by the kernels (slots above)."""
@@ -89,4 +102,11 @@ class LawOptions:
         if self.softening not in SOFTENING_LAWS:
             raise ValueError(f"softening = {self.softening!r}: one of {sorted(SOFTENING_LAWS)}")
         t[SOFTENING] = SOFTENING_LAWS[self.softening]
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"formulation = {self.formulation!r}: one of {list(FORMULATIONS)}")
+        if self.formulation == "conservative":
+            # the paper's two lagged terms are replaced by the correction energy
+            t[POISSON_ON] = 0.0
+            t[SHEAR_ON] = 0.0
+            t[CONSERVATIVE] = 1.0
         return t
