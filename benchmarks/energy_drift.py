@@ -11,7 +11,7 @@ energy budget (it closes by construction: the residual shows the bookkeeping) an
 bonds have done on the particles during the hold, −ΔW_bonds, which a conservative law would
 return within a period. The third row is ``bonds.formulation = "conservative"``; its total
 energy as state functions over 100 periods of a free specimen is
-``benchmarks/conservative.py drift`` (benchmarks/CONSERVATIVE.md).
+``benchmarks/conservative.py drift`` (benchmarks/RESULTS.md "The conservative formulation").
 """
 from __future__ import annotations
 

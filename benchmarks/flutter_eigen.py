@@ -34,7 +34,7 @@ Laws: ``none`` (local), ``poisson``, ``shear``, ``both`` (the paper's terms) and
 ``conservative`` (``bonds.formulation = "conservative"``: the local law plus the correction
 energy of :mod:`nldem.bonds.conservative`, its stiffness set as a run sets it, by the virtual
 test; its particle strains are computed from the current positions in the step, so it has no
-lag and no σ dependence). benchmarks/CONSERVATIVE.md has its rows.
+lag and no σ dependence). benchmarks/RESULTS.md "The conservative formulation" has its rows.
 
 Usage (the tables of benchmarks/RESULTS.md, "Flutter of the non-local law")::
 
