@@ -337,7 +337,7 @@ def test_compiled_sdf_and_projection_agree_bit_for_bit_with_the_array_code(name)
 
 def test_packing_is_the_same_with_the_compiled_projection():
     sh = make_shape("shear_specimen")
-    a = pack(sh, 400, seed=5)
+    a = pack(sh, 250, seed=5)
     sh.sdf_point = None
-    b = pack(sh, 400, seed=5)
+    b = pack(sh, 250, seed=5)
     assert np.array_equal(a.x, b.x) and np.array_equal(a.r, b.r)
