@@ -72,7 +72,17 @@ def test_staged_loop_converges_to_known_parameters(tmp_path):
 
 
 def test_least_squares_converges(tmp_path):
-    rep = calibrate(config(tol=0.01, method="least_squares"), evaluate=surrogate, out_dir=tmp_path)
+    seen = []
+
+    def recording(test, params):
+        seen.append(dict(params))
+        return surrogate(test, params)
+
+    cfg = config(tol=0.01, method="least_squares")
+    cfg["parameters"]["failure.tensile_strength"]["start"] = 14.5e6  # log round trip is inexact
+    rep = calibrate(cfg, evaluate=recording, out_dir=tmp_path)
+    # the first run is at exactly the configured start (not 14500000.000000026)
+    assert seen[0] == {"failure.tensile_strength": 14.5e6, "contact.friction": 0.2}
     assert rep["converged"], rep["reason"]
     assert rep["parameters"]["failure.tensile_strength"] == pytest.approx(SIGMA, rel=0.02)
     assert rep["parameters"]["contact.friction"] == pytest.approx(MU, abs=0.02)

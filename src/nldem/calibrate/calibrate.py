@@ -148,9 +148,14 @@ def _least_squares(spec: CalibrationSpec, runner: Runner, probes: int, log) -> d
     hi = np.array([p.u_bounds[1] for p in P])
     tests = list(spec.tests)
 
+    z0 = np.array([(p.to_u(p.start) - lo[i]) / (hi[i] - lo[i]) for i, p in enumerate(P)])
+
     def params_of(z):
+        # a coordinate still at its start is the start value itself, not its round trip through
+        # the normalised (log) scale: the first run is at exactly the configured start
         z = np.clip(z, 0.0, 1.0)
-        return {n: p.from_u(lo[i] + z[i] * (hi[i] - lo[i])) for i, (n, p) in enumerate(zip(names, P))}
+        return {n: p.start if z[i] == z0[i] else p.from_u(lo[i] + z[i] * (hi[i] - lo[i]))
+                for i, (n, p) in enumerate(zip(names, P))}
 
     def resid_batch(zs):
         items = [(t, params_of(z)) for z in zs for t in tests]
@@ -181,7 +186,6 @@ def _least_squares(spec: CalibrationSpec, runner: Runner, probes: int, log) -> d
         rs = resid_batch(zs)
         return np.column_stack([(rj - r0) / h for rj, h in zip(rs, hs)])
 
-    z0 = np.array([(p.to_u(p.start) - lo[i]) / (hi[i] - lo[i]) for i, p in enumerate(P)])
     try:
         sol = least_squares(fun, z0, jac=jac, bounds=(0.0, 1.0), method="trf", x_scale=1.0,
                             max_nfev=spec.budget)
