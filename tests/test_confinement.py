@@ -313,6 +313,14 @@ def test_envelope_fits_recover_known_parameters():
     sc, m = 60e6, 12.0
     hb = fit_hoek_brown(s3, s3 + sc * np.sqrt(m * s3 / sc + 1))
     assert abs(hb["sigma_c"] / sc - 1) < 1e-9 and abs(hb["m"] / m - 1) < 1e-9
+    # the 12,000-sphere Rankine envelope (SCENARIOS §7.3): nearly straight, k = 11 over 0-20 MPa;
+    # the linear form's intercept is negative there, the σ1 fit still gives a finite curve
+    s1 = np.array([63.15, 84.48, 119.82, 176.92, 285.22]) * 1e6
+    assert np.polyfit(s3, (s1 - s3) ** 2, 1)[1] < 0
+    hb = fit_hoek_brown(s3, s1)
+    assert np.isfinite(hb["sigma_c"]) and np.isfinite(hb["m"]) and hb["sigma_c"] > 0 and hb["m"] > 0
+    pred = s3 + hb["sigma_c"] * np.sqrt(hb["m"] * s3 / hb["sigma_c"] + 1)
+    assert np.abs(pred - s1).max() < 0.1 * s1.max()
 
 
 def test_envelope_command_refuses_a_negative_pressure(capsys):

@@ -8,8 +8,8 @@ envelope (compression positive). Fits, by least squares over the points:
 
 * Mohr–Coulomb: σ1 = σ_c + k σ3, k = (1 + sin φ)/(1 − sin φ), σ_c = 2c cos φ/(1 − sin φ):
   φ = asin((k − 1)/(k + 1)), c = σ_c (1 − sin φ)/(2 cos φ);
-* Hoek–Brown (intact, s = 1, a = ½): σ1 = σ3 + σ_c (m σ3/σ_c + 1)^½, i.e.
-  (σ1 − σ3)² = σ_c² + m σ_c σ3, linear in σ3: σ_c = √(intercept), m = slope/σ_c.
+* Hoek–Brown (intact, s = 1, a = ½): σ1 = σ3 + σ_c (m σ3/σ_c + 1)^½, fitted by least squares in
+  σ1 from the linear form (σ1 − σ3)² = σ_c² + m σ_c σ3 (σ_c = √intercept, m = slope/σ_c).
 
 Beside them, the yield surface put into the bonds (``failure.*``) in the same plane: a
 Mohr–Coulomb surface's line σ1 = 2c cos φ/(1 − sin φ) + k σ3; Rankine's σ_R bounds only the
@@ -66,11 +66,28 @@ def fit_mohr_coulomb(s3, s1) -> dict:
 
 
 def fit_hoek_brown(s3, s1) -> dict:
-    """{sigma_c [Pa], m [-]} of (σ1 − σ3)² = σ_c² + m σ_c σ3."""
+    """{sigma_c [Pa], m [-]} of σ1 = σ3 + σ_c (m σ3/σ_c + 1)^½: least squares in σ1
+    (``scipy.optimize.least_squares``, σ_c, m > 0), started from the linear fit of
+    (σ1 − σ3)² = σ_c² + m σ_c σ3. That linear form alone fails when the points lie on a nearly
+    straight line over a wide range of σ3 (its intercept comes out negative: at 12,000 spheres
+    with Rankine bonds, k = 11 from 0 to 20 MPa); the σ1 fit then still finds the best curve."""
+    from scipy.optimize import least_squares
+
     s3, s1 = np.asarray(s3, float), np.asarray(s1, float)
     b, a = np.polyfit(s3, (s1 - s3) ** 2, 1)
-    sc = math.sqrt(a) if a > 0 else float("nan")
-    return {"sigma_c": sc, "m": float(b / sc) if sc == sc else float("nan")}
+    if a > 0 and b > 0:
+        sc0, m0 = math.sqrt(a), b / math.sqrt(a)
+    else:  # start from the unconfined point and a moderate m
+        sc0, m0 = float(max(s1[np.argmin(s3)] - s3.min(), 1.0)), 10.0
+    scale = float(max(abs(s1).max(), 1.0))
+
+    def resid(p):
+        sc, m = p[0] * scale, p[1]
+        return (s3 + sc * np.sqrt(np.maximum(m * s3 / sc + 1.0, 0.0)) - s1) / scale
+
+    sol = least_squares(resid, [sc0 / scale, m0], bounds=([1e-12, 1e-12], [np.inf, np.inf]),
+                        xtol=1e-15, ftol=1e-15, gtol=1e-15)
+    return {"sigma_c": float(sol.x[0] * scale), "m": float(sol.x[1])}
 
 
 def input_surface(cfg) -> dict:
