@@ -53,9 +53,8 @@ import numpy as np
 from nldem.assembly._kernels import finish_stress, gather
 from nldem.bonds._kernels import bond_forces
 from nldem.integrate._kernels import symplectic_euler
-from nldem.bonds.conservative import correction_forces, correction_strain, set_correction
-from nldem.material import (CONSERVATIVE, GAMMA, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, YOUNG,
-                            damping_ratio)
+from nldem.bonds.conservative import bonded_forces, set_correction
+from nldem.material import CONSERVATIVE, GAMMA, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, YOUNG
 from nldem.walls.plane import WallSet
 
 SIX = ((0, 0), (1, 1), (2, 2), (0, 1), (1, 2), (0, 2))
@@ -140,7 +139,7 @@ class OneStep:
     def histories(self, U, Phi):
         """(ft, moment) of the code's bond kernel for displacements U and rotations Phi from the
         reference (one kernel call from zero histories with velocities U/Δt, Phi/Δt)."""
-        sim, p, b, dt = self.sim, self.sim.p, self.sim.b, self.dt
+        p, b, dt = self.sim.p, self.sim.b, self.dt
         p.x[:] = self.x0
         p.v[:] = U / dt
         p.w[:] = Phi / dt
@@ -164,11 +163,7 @@ class OneStep:
         b.moment[:] = mom
         b.normal[:] = self.n0
         P, B = p.kernel(), b.kernel()
-        if self.law[CONSERVATIVE] != 0.0:
-            correction_strain(P, B, self.law)
-        bond_forces(P, B, self.law, dt)
-        if self.law[CONSERVATIVE] != 0.0:
-            correction_forces(P, B, dt)
+        bonded_forces(P, B, self.law, dt)
         if self.clip == "off" and self.law[SHEAR_ON] != 0.0:
             self._unclip(ft)
         gather(P, B, True)

@@ -29,9 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .assembly._kernels import finish_stress, gather
-from .bonds._kernels import bond_forces, damping_coefficients
-from .bonds.conservative import correction_forces, correction_strain
-from .material import CONSERVATIVE
+from .bonds._kernels import damping_coefficients
+from .bonds.conservative import bonded_forces
 from .integrate._kernels import kinetic_energy, symplectic_euler
 from .integrate.timestep import critical_time_step
 from .state import BondState, LoopSettings, ParticleState
@@ -187,11 +186,7 @@ class Simulation:
         if self.surface is not None:                                   # 3
             self._check_failure()
         P, B = self.p.kernel(), self.b.kernel()
-        if self.law[CONSERVATIVE] != 0.0:                              # 4
-            correction_strain(P, B, self.law)
-        bond_forces(P, B, self.law, dt)                                # 4
-        if self.law[CONSERVATIVE] != 0.0:                              # 4
-            correction_forces(P, B, dt)
+        bonded_forces(P, B, self.law, dt)                              # 4
         gather(P, B, True)                                             # 6
         if self.contacts is not None:                                  # 5 + 6
             self.contacts.forces(P, self.law, dt)

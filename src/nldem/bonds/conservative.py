@@ -45,7 +45,7 @@ from numba import njit, prange
 
 from .._vec import FASTMATH
 from ..failure.principal import principal_stresses
-from ..material import CONS_D, CONS_LAMBDA, CONS_MU
+from ..material import CONS_D, CONS_LAMBDA, CONS_MU, CONSERVATIVE
 
 #: fewest intact bonds a particle needs for its strain fit (3 fit F exactly, with no check)
 MIN_BONDS = 4
@@ -385,7 +385,6 @@ def set_correction(sim, young: float, poisson: float, moduli: str = "virtual_tes
     ``tol`` of the input and ν within ``tol`` (at most ``max_solves`` tests).
     Returns {"stiffness": D', "lambda": λ', "mu": μ', "min_eigenvalue_ratio": …, "tests": [the
     virtual tests' (E, ν) …]}."""
-    from ..material import CONSERVATIVE
 
     if sim.law[CONSERVATIVE] == 0.0:
         raise ValueError("set_correction: the law is not the conservative formulation")
@@ -425,6 +424,20 @@ def set_correction(sim, young: float, poisson: float, moduli: str = "virtual_tes
     sim.law[CONS_MU] = mu
     return {"stiffness": d, "lambda": lam, "mu": mu, "min_eigenvalue_ratio": ratio,
             "tests": tests}
+
+
+def bonded_forces(P, B, law, dt) -> None:
+    """Step 4 of the time step from Python (the reference loop, the virtual test, the flutter
+    analysis; the compiled loop inlines the same three calls): the bond kernel, with the
+    conservative correction's pass 1 before it and pass 2 after it when the formulation is on."""
+    from ._kernels import bond_forces
+
+    on = law[CONSERVATIVE] != 0.0
+    if on:
+        correction_strain(P, B, law)
+    bond_forces(P, B, law, dt)
+    if on:
+        correction_forces(P, B, dt)
 
 
 def correction_energy(sim) -> float:

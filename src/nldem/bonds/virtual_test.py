@@ -69,9 +69,7 @@ class StiffnessOperator:
 
     def __call__(self, q: np.ndarray) -> np.ndarray:
         from ..assembly._kernels import gather
-        from ..material import CONSERVATIVE
-        from ._kernels import bond_forces
-        from .conservative import correction_forces, correction_strain
+        from .conservative import bonded_forces
 
         sim, n = self.sim, self.n
         p, b, dt = sim.p, sim.b, sim.dt
@@ -89,11 +87,7 @@ class StiffnessOperator:
         b.moment[:] = 0.0
         b.normal[:] = self.n0
         P, B = p.kernel(), b.kernel()
-        if self.law[CONSERVATIVE] != 0.0:
-            correction_strain(P, B, self.law)
-        bond_forces(P, B, self.law, dt)
-        if self.law[CONSERVATIVE] != 0.0:
-            correction_forces(P, B, dt)
+        bonded_forces(P, B, self.law, dt)
         gather(P, B, True)
         self.calls += 1
         return -np.concatenate([p.f.ravel(), p.t.ravel()]) / s
