@@ -8,9 +8,10 @@ Specimens: boxes of the UCS's aspect (1 : 1 : 2) at the UCS's sphere size per un
 boxes grow with N. Up to ``--tile-above`` spheres the packing is generated (and cached) as usual;
 above it a box of N/8 spheres is packed and tiled 2 × 2 × 2 (the tiles' flat faces meet on three
 mid-planes, where the bond tolerance bonds them as anywhere else; the report says so). Each
-(N, threads) runs in a fresh subprocess: build the bonded specimen and the plates of the UCS,
+N runs in a fresh subprocess: build the bonded specimen and the plates of the UCS,
 run the elastic stage, then time 5 blocks of steps and keep the best and the median (this host is
-noisy). Reported per row: ms per step, µs per particle-step, particle-steps/s, bonds, the
+noisy); one process per N builds the specimen once and times each thread count in turn
+(``numba.set_num_threads``). Reported per row: ms per step, µs per particle-step, particle-steps/s, bonds, the
 process's peak RSS and the state's bytes per particle and per bond.
 
 Timings need an otherwise idle machine: do not run them beside a campaign (RESULTS.md says what
@@ -36,7 +37,9 @@ CHILD = textwrap.dedent("""
     import numpy as np
     from nldem.io.config import load_config
     from nldem.scenarios.runner import build
+    import numba
     packing, size, steps, memory_only = sys.argv[1], json.loads(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "1"
+    threads = json.loads(sys.argv[5])
     t0 = time.perf_counter()
     cfg = load_config("ucs", [f"specimen.packing={packing}", "specimen.shape=box",
                               f"specimen.size={size}", "output.vtk_frames=0"])
@@ -50,18 +53,22 @@ CHILD = textwrap.dedent("""
     res = {"n": int(p.n), "bonds": int(b.nb), "build_s": t_build, "bytes_per_particle": bytes_p,
            "bytes_per_bond": bytes_b, "work_bytes_per_particle": work_p, "work_bytes_per_bond": work_b}
     sim.run(20)
-    if not memory_only:
+    res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    rows = []
+    for th in ([] if memory_only else threads):  # one build, every thread count in turn
+        numba.set_num_threads(th)
+        sim.run(steps)  # warm the pool at this count
         blocks = []
         for _ in range(5):
             t = time.perf_counter()
             sim.run(steps)
             blocks.append((time.perf_counter() - t) / steps)
         blocks.sort()
-        res.update(ms_per_step=1e3 * blocks[0], ms_per_step_median=1e3 * blocks[2],
-                   us_per_particle_step=1e6 * blocks[0] / p.n,
-                   particle_steps_per_s=p.n / blocks[0])
-    res["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-    print(json.dumps(res))
+        rows.append(dict(res, threads=th, ms_per_step=1e3 * blocks[0],
+                         ms_per_step_median=1e3 * blocks[2],
+                         us_per_particle_step=1e6 * blocks[0] / p.n,
+                         particle_steps_per_s=p.n / blocks[0]))
+    print(json.dumps(rows or [dict(res, threads=1)]))
 """)
 
 
@@ -116,15 +123,17 @@ def main(argv=None) -> int:
     for n in args.counts:
         path, size, how = make_packing(n, args.tile_above, args.folder)
         steps = args.steps or max(10, int(2e6 / n))
-        for th in ([1] if args.memory_only else args.threads):
-            env = dict(os.environ, NUMBA_NUM_THREADS=str(th))
-            out = subprocess.run([sys.executable, "-c", CHILD, str(path), json.dumps(size), str(steps),
-                                  "1" if args.memory_only else "0"], env=env, capture_output=True, text=True)
-            if out.returncode != 0:
-                print(out.stderr[-2000:], file=sys.stderr)
-                return 1
-            res = json.loads(out.stdout.strip().splitlines()[-1])
-            res.update(threads=th, packing=how, steps_per_block=steps)
+        # one fresh process per N (its peak RSS is that N's), which builds the specimen once and
+        # times each thread count in turn (numba.set_num_threads, up to NUMBA_NUM_THREADS)
+        env = dict(os.environ, NUMBA_NUM_THREADS=str(max(args.threads)))
+        out = subprocess.run([sys.executable, "-c", CHILD, str(path), json.dumps(size), str(steps),
+                              "1" if args.memory_only else "0", json.dumps(args.threads)],
+                             env=env, capture_output=True, text=True)
+        if out.returncode != 0:
+            print(out.stderr[-2000:], file=sys.stderr)
+            return 1
+        for res in json.loads(out.stdout.strip().splitlines()[-1]):
+            res.update(packing=how, steps_per_block=steps)
             rows.append(res)
             print(json.dumps(res), flush=True)
     print("\n| N | bonds | threads | ms/step (median) | µs per particle-step | M particle-steps/s | peak RSS [MB] | B/particle (+work) | B/bond (+work) | packing |")

@@ -232,7 +232,7 @@ F = Field  # short alias for the table below
 SCHEMA: dict[str, Field] = {
     "scenario.name":             F(str,   "elastic", "-", choices=("elastic", "ucs", "bts", "shear", "hydrostatic", "triaxial", "tension", "bending"), doc="which laboratory test to run"),
 
-    "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen", "notched_beam"), doc="specimen geometry (notched_beam: a box of specimen.size with the notch of bending.notch_depth × bending.notch_width cut at mid-length from the bottom)"),
+    "specimen.shape":            F(str,   "cylinder", "-", choices=("cylinder", "box", "shear_specimen", "notched_beam", "notched_cylinder"), doc="specimen geometry (notched_beam: a box of specimen.size with the notch of bending.notch_depth × bending.notch_width cut at mid-length from the bottom; notched_cylinder: a cylinder with a circumferential groove of tension.notch_depth × tension.notch_width at mid-height)"),
     "specimen.diameter":         F(float, 0.1, "m", min=0, min_exclusive=True, doc="cylinder diameter"),
     "specimen.height":           F(float, 0.2, "m", min=0, min_exclusive=True, doc="cylinder height"),
     "specimen.size":             F(FloatList(3), [0.022, 0.022, 0.044], "m", min=0, min_exclusive=True, doc="box edge lengths (x, y, z)"),
@@ -280,6 +280,7 @@ SCHEMA: dict[str, Field] = {
     "bending.notch_depth":       F(float, 0.012, "m", min=0, min_exclusive=True, doc="depth of the mid-span notch cut from the bottom face (bending)"),
     "bending.notch_width":       F(float, 0.003, "m", min=0, min_exclusive=True, doc="width of the notch along the beam (bending)"),
     "bending.roller_radius":     F(float, 0.005, "m", min=0, min_exclusive=True, doc="radius of the support and load cylinders (bending)"),
+    "bending.support_friction":  F(FloatList(2), [1.0, 0.0], "-", min=0, doc="Coulomb friction of the left and right support cylinders (bending): the left one holds the beam horizontally (a pin), the right one is a free roller; with both 0 the beam is a mechanism along x and any asymmetry of the crack pushes it off sideways (the load cylinder takes contact.wall_friction)"),
 
     "loading.velocity":          F(float, 0.05, "m/s", min=0, min_exclusive=True, doc="relative velocity of the plates (shear: of the piston)"),
     "loading.strain":            F(float, 2e-4, "-", min=0, min_exclusive=True, doc="target axial strain (elastic scenario)"),
@@ -289,6 +290,8 @@ SCHEMA: dict[str, Field] = {
     "loading.surface_every":     F(int,   10, "-", min=1, doc="history rows between detections of the spheres that carry the pressure (their forces follow p(t) and their normals every row)"),
     "loading.servo_transits":    F(float, 4.0, "-", min=0, min_exclusive=True, doc="time constant of the servo-controlled plates in P-wave transits of the length (sets the gain G = c/(2 E n))"),
     "loading.servo_max_velocity": F(float, 0.5, "m/s", min=0, min_exclusive=True, doc="largest velocity of a servo-controlled plate"),
+    "tension.notch_depth":       F(float, 0.01, "m", min=0, min_exclusive=True, doc="radial depth of the circumferential groove of a notched_cylinder (direct tension of a notched specimen)"),
+    "tension.notch_width":       F(float, 0.005, "m", min=0, min_exclusive=True, doc="axial width of that groove"),
     "loading.clamp_depth":       F(float, 0.01, "m", min=0, min_exclusive=True, doc="tension: spheres whose surface is within this distance of the specimen's end are clamped to it"),
     "loading.cycles":            F(FloatList(), [], "-", min=0, min_exclusive=True, doc="axial strains (increasing) at which the load is taken down to loading.unload_to of its value and back up (ucs, triaxial); [] = none"),
     "loading.unload_to":         F(float, 0.3, "-", min=0, min_exclusive=True, max=1, max_exclusive=True, doc="fraction of the load at which an unloading cycle turns back (ucs, triaxial)"),

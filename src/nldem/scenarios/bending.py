@@ -83,6 +83,7 @@ class Bending(LoadTest):
         R = c["roller_radius"]
         v = self.cfg["loading"]["velocity"]
         mu = self.cfg["contact"]["wall_friction"]
+        mu_left, mu_right = (float(m) for m in c["support_friction"])
         x, r = p.x, p.r
         zlo = float(np.min(x[:, 2] - r))
         zhi = float(np.max(x[:, 2] + r))
@@ -107,9 +108,9 @@ class Bending(LoadTest):
             return cz + side * float(np.min(gap))
 
         return [CylinderWall([-0.5 * self.span, 0.0, touching(-0.5 * self.span, zlo - R, 1)],
-                             ax, R, length, friction=mu, name="support_left"),
+                             ax, R, length, friction=mu_left, name="support_left"),
                 CylinderWall([0.5 * self.span, 0.0, touching(0.5 * self.span, zlo - R, 1)],
-                             ax, R, length, friction=mu, name="support_right"),
+                             ax, R, length, friction=mu_right, name="support_right"),
                 CylinderWall([0.0, 0.0, touching(0.0, zhi + R, -1)], ax, R, length,
                              [0.0, 0.0, -v], mu, "load")]
 
@@ -155,9 +156,34 @@ class Bending(LoadTest):
                "fracture_energy_input": f["fracture_energy"] if f["softening"] != "none"
                else 0.0,
                "final_load_fraction": float(P[-1] / self.peak) if self.peak > 0 else math.nan,
+               **self.energy_split(history, lig),
                "crack_position": self.crack_position(sim)}
         out.update(self.summarize_peak(history))
         return out
+
+    @staticmethod
+    def energy_split(history, lig) -> dict:
+        """Where the work of fracture went, per unit ligament area [J/m²], from the energy
+        budget at the stop (DESIGN §6.1): ``fracture_energy_bonds`` = energy_broken / B(H − a0)
+        (the bonds' damage and breaking: the part the softening law is built to dissipate);
+        ``fracture_energy_dissipated`` = (W_ext − E_kin − E_bonds − E_contacts) / B(H − a0)
+        (all that the beam dissipated: W_F less what it would give back on unloading, i.e.
+        the RILEM tail to P = 0 with the stored energy released, not extrapolated);
+        ``fracture_energy_viscous`` and ``fracture_energy_friction``: the dashpots' and the
+        sliding contacts' shares; ``stored_energy_fraction``: (E_kin + E_bonds + E_contacts)
+        / W_ext at the stop."""
+        need = ("energy_external", "energy_kinetic", "energy_bonds", "energy_contacts",
+                "energy_viscous", "energy_friction", "energy_broken")
+        if any(k not in history or len(history[k]) == 0 for k in need) or lig <= 0:
+            return {}
+        e = {k: float(history[k][-1]) for k in need}
+        stored = e["energy_kinetic"] + e["energy_bonds"] + e["energy_contacts"]
+        w = e["energy_external"]
+        return {"fracture_energy_bonds": e["energy_broken"] / lig,
+                "fracture_energy_dissipated": (w - stored) / lig,
+                "fracture_energy_viscous": e["energy_viscous"] / lig,
+                "fracture_energy_friction": e["energy_friction"] / lig,
+                "stored_energy_fraction": stored / w if w > 0 else math.nan}
 
     def crack_position(self, sim) -> list:
         """[mean, std] of the x of the midpoints of the bonds broken or damaged, weighted by

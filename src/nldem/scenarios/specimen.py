@@ -39,6 +39,12 @@ def shape_from(cfg):
         b = cfg["bending"]
         return make_shape("notched_beam", size=tuple(s["size"]), notch_depth=b["notch_depth"],
                           notch_width=b["notch_width"])
+    if name == "notched_cylinder":
+        from . import tension  # noqa: F401  (registers the shape)
+
+        t = cfg["tension"]
+        return make_shape("notched_cylinder", diameter=s["diameter"], height=s["height"],
+                          notch_depth=t["notch_depth"], notch_width=t["notch_width"])
     return make_shape(name)
 
 

@@ -17,7 +17,43 @@ import math
 
 import numpy as np
 
+from ..packing.shapes import Shape, register_shape
 from .loadtest import LoadTest, linear_fit
+
+
+def notched_cylinder(diameter=0.1, height=0.2, notch_depth=0.01, notch_width=0.005) -> Shape:
+    """A cylinder (axis z, centred on the origin) [m] with a circumferential groove of radial
+    depth ``notch_depth`` and axial width ``notch_width`` [m] at mid-height: the net section is
+    a disc of radius D/2 − a, where a direct-tension crack is made to run (RILEM TC 162-TDF's
+    notched uniaxial tension test)."""
+    d, h, a, w = (float(v) for v in (diameter, height, notch_depth, notch_width))
+    R = 0.5 * d
+    if not (0 < a < R and 0 < w < h):
+        raise ValueError(f"notched_cylinder: groove {a} × {w} m must fit the cylinder "
+                         f"Ø{d} × {h} m")
+
+    def sdf(p):
+        q = np.hypot(p[:, 0], p[:, 1])
+        dq, dz = q - R, np.abs(p[:, 2]) - 0.5 * h
+        cyl = (np.sqrt(np.maximum(dq, 0.0) ** 2 + np.maximum(dz, 0.0) ** 2)
+               + np.minimum(np.maximum(dq, dz), 0.0))
+        # the groove: R - a < q (extended 1 cm outside), |z| < w/2, as a 2-D box in (q, z)
+        gq = np.abs(q - (R - a + 0.5 * (a + 0.01))) - 0.5 * (a + 0.01)
+        gz = np.abs(p[:, 2]) - 0.5 * w
+        groove = (np.sqrt(np.maximum(gq, 0.0) ** 2 + np.maximum(gz, 0.0) ** 2)
+                  + np.minimum(np.maximum(gq, gz), 0.0))
+        return np.maximum(cyl, -groove)
+
+    vol = math.pi * R * R * h - math.pi * (R * R - (R - a) ** 2) * w
+    faces = (((0.0, 0.0, 1.0), 0.5 * h), ((0.0, 0.0, -1.0), 0.5 * h))
+    shape = Shape.from_sdf("notched_cylinder", sdf, ([-R, -R, -0.5 * h], [R, R, 0.5 * h]),
+                           volume=vol, params={"diameter": d, "height": h, "notch_depth": a,
+                                               "notch_width": w}, faces=faces)
+    shape.kwargs = {"diameter": d, "height": h, "notch_depth": a, "notch_width": w}
+    return shape
+
+
+register_shape("notched_cylinder", notched_cylinder)
 
 
 class Tension(LoadTest):
@@ -35,6 +71,9 @@ class Tension(LoadTest):
         self.bottom = np.flatnonzero(lo <= lo.min() + depth)
         self.top = np.flatnonzero(hi >= hi.max() - depth)
         d = self.cfg["specimen"]["diameter"]
+        self.notched = self.cfg["specimen"]["shape"] == "notched_cylinder"
+        if self.notched:  # the net section at the groove
+            d = d - 2.0 * self.cfg["tension"]["notch_depth"]
         self.area = math.pi * d * d / 4.0
         return []
 
@@ -63,8 +102,29 @@ class Tension(LoadTest):
                            self.peak)
         out = {"peak_stress": self.peak, "young_modulus": young,
                "tensile_strength_input": self.cfg["failure"]["tensile_strength"],
-               "clamped_particles": int(len(self.bottom) + len(self.top))}
+               "clamped_particles": int(len(self.bottom) + len(self.top)),
+               "section_area": self.area}
+        out.update(self.fracture_energy(history))
         out.update(self.summarize_peak(history))
+        return out
+
+    def fracture_energy(self, history) -> dict:
+        """The energy the crack took, per unit of the (net) section [J/m²], from the budget at
+        the stop: ``fracture_energy_dissipated`` = (W_ext − E_kin − E_bonds − E_contacts) / A
+        and ``fracture_energy_bonds`` = energy_broken / A. With softening bonds (G_b = G_F/s
+        per unit bond area) also ``crack_area_share_measured`` = s · energy_broken / (G_F A):
+        the bond area, in units of the section, whose G_b the crack took — the s that makes
+        the bonds' dissipation equal G_F A on this crack; and ``crack_area_share_total`` =
+        s · (dissipated) / (G_F A), the same with the dashpots and friction counted. Meaningful
+        once the crack has cut the section (load near 0: stop.drop_fraction small)."""
+        from .bending import Bending
+
+        out = Bending.energy_split(history, self.area)
+        f = self.cfg["failure"]
+        if out and f["softening"] != "none":
+            s, gf = f["crack_area_share"], f["fracture_energy"]
+            out["crack_area_share_measured"] = s * out["fracture_energy_bonds"] / gf
+            out["crack_area_share_total"] = s * out["fracture_energy_dissipated"] / gf
         return out
 
     def plot(self, sim, history, path) -> None:
