@@ -321,3 +321,153 @@ def count_close(x, r, start, nbr, gap_max):
 def project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
     k = _project_walls_par if len(x) >= PAR_MIN else _project_walls_ser
     return k(sdf_point, prm, L, x, v, r, cand, iters, h)
+
+
+# --- the FIRE step loop, compiled (issue 19: packing speed) --------------------------------------
+# One call runs FIRE steps of one driving loop of generator._Relax until the Verlet list needs a
+# rebuild or the loop's own stop condition holds, then returns to Python (which rebuilds and calls
+# again). Every operation repeats the Python path (_Relax.forces / move / pin and the loops) in the
+# same order, so both give the same packing bit for bit.
+MODE_MINIMISE = 0
+MODE_COMPRESS = 1
+MODE_GROW = 2
+MODE_FINISH = 3
+
+STOP_REBUILD = 0  # the Verlet skin is used up: rebuild the list, call again
+STOP_LIMIT = 1  # step reached the step limit (max_steps / end of finish)
+STOP_CONVERGED = 2  # minimise / compress converged
+STOP_SETTLED = 3  # grow: s at s_cap with P <= target for more than 50 steps
+STOP_EVERY = 4  # finish: an `every`-step boundary (floaters / pins are updated in Python)
+
+
+@njit(inline="always")
+def _clip1(e):
+    """min(1.0, max(-1.0, e)) with Python's builtin min / max semantics."""
+    y = -1.0
+    if e > y:
+        y = e
+    z = 1.0
+    if y < z:
+        z = y
+    return z
+
+
+@njit(cache=True)
+def fire_loop(mode, pair_k, move_k, proj_k, sdf_point, prm, L, x, v, f, x_ref, bn, r, start, nbr,
+              ov_max, ov_sum, n_cont, cand, pin_ptr, pin_idx, pin_nrm, pin_c, fs, ist, limit, every,
+              dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap, ftol):
+    """FIRE steps of one driving loop (``mode``: MODE_MINIMISE / COMPRESS / GROW / FINISH) until a
+    stop condition; returns its STOP_* code.
+
+    Per step, as the Python path: r = bn s; pair forces (``pair_k``) and P = chunk_sum(ov_sum) /
+    contact count; fire_dots; the loop's own test and radius update (minimise: stop when
+    max |f| < 1e-3 target; compress: stop when |1 - P/target| < 0.1 and max |f| < ftol target,
+    else s *= 1 + rate clip(1 - P/target); grow: s = min(s (1 + rate clip(1 - P/target)), s_cap)
+    and stop after more than 50 settled steps); then the FIRE 2.0 move (mixing / dt / alpha / n_pos
+    bookkeeping, half-step undo after an uphill step, ``move_k``), the wall projection of the
+    candidates ``cand`` (``proj_k`` with the compiled SDF ``sdf_point``), the face pins (CSR
+    ``pin_ptr`` / ``pin_idx`` per face with normal ``pin_nrm`` and offset ``pin_c``; the normals
+    must be coordinate axes, so that x.n is exact in any summation order), step += 1 and the Verlet
+    skin test. Runs while step < ``limit``; finish also stops at (limit - step) % every == 0.
+
+    State in and out: fs = [dt, alpha, s, P], ist = [n_pos, step, settle]. ``r`` is a work array
+    (it holds bn s on return)."""
+    n = x.shape[0]
+    dt = fs[0]
+    alpha = fs[1]
+    s = fs[2]
+    P = fs[3]
+    n_pos = ist[0]
+    step = ist[1]
+    settle = ist[2]
+    code = STOP_LIMIT
+    while step < limit:
+        # --- forces (as _Relax.forces) ---
+        for i in range(n):
+            r[i] = bn[i] * s
+        pair_k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
+        nc = 0
+        for i in range(n):
+            nc += n_cont[i]
+        P = chunk_sum(ov_sum) / nc if nc else 0.0
+        pw, vv, ff, fm2 = fire_dots(v, f)
+        # --- the driving loop's test and radius update ---
+        if mode == MODE_MINIMISE:
+            if np.sqrt(fm2) < 1e-3 * target:
+                code = STOP_CONVERGED
+                break
+        elif mode == MODE_COMPRESS:
+            e = 1.0 - P / target
+            if abs(e) < 0.1 and np.sqrt(fm2) < ftol * target:
+                code = STOP_CONVERGED
+                break
+            s *= 1.0 + rate * _clip1(e)
+        elif mode == MODE_GROW:
+            g = rate * _clip1(1.0 - P / target)
+            s1 = s * (1.0 + g)
+            s = s_cap if s_cap < s1 else s1
+            if s >= s_cap and P <= target:
+                settle += 1
+            else:
+                settle = 0
+            if settle > 50:
+                code = STOP_SETTLED
+                break
+        # --- move (as _Relax.move) ---
+        if pw > 0.0:
+            coef = alpha * np.sqrt(vv / ff) if ff > 0 else 0.0
+            mix = alpha
+            reset = False
+            n_pos += 1
+            if n_pos > 5:
+                d1 = dt * 1.1
+                dt = dt_max if dt_max < d1 else d1
+                alpha *= 0.99
+        else:
+            mix = 0.0
+            coef = 0.0
+            reset = True
+            h = 0.5 * dt
+            for i in range(n):
+                x[i, 0] -= h * v[i, 0]
+                x[i, 1] -= h * v[i, 1]
+                x[i, 2] -= h * v[i, 2]
+            d1 = dt * 0.5
+            dt = 1e-3 if 1e-3 > d1 else d1
+            alpha = alpha0
+            n_pos = 0
+        dm2 = move_k(x, v, f, x_ref, dt, mix, coef, reset, 0.1)
+        for i in range(n):
+            r[i] = bn[i] * s
+        if cand.shape[0] > 0:
+            proj_k(sdf_point, prm, L, x, v, r, cand, 4, 1e-4)
+        for q in range(pin_c.shape[0]):  # as _Relax.pin, face after face
+            n0 = pin_nrm[q, 0]
+            n1 = pin_nrm[q, 1]
+            n2 = pin_nrm[q, 2]
+            c = pin_c[q]
+            for k in range(pin_ptr[q], pin_ptr[q + 1]):
+                i = pin_idx[k]
+                t = (c - r[i]) - (x[i, 0] * n0 + x[i, 1] * n1 + x[i, 2] * n2)
+                x[i, 0] += t * n0
+                x[i, 1] += t * n1
+                x[i, 2] += t * n2
+                w = v[i, 0] * n0 + v[i, 1] * n1 + v[i, 2] * n2
+                v[i, 0] -= w * n0
+                v[i, 1] -= w * n1
+                v[i, 2] -= w * n2
+        step += 1
+        if 2.0 * np.sqrt(dm2) + 2.0 * (s - s_ref) * bmax > skin:
+            code = STOP_REBUILD
+            break
+        if mode == MODE_FINISH and (limit - step) % every == 0:
+            code = STOP_EVERY
+            break
+    fs[0] = dt
+    fs[1] = alpha
+    fs[2] = s
+    fs[3] = P
+    ist[0] = n_pos
+    ist[1] = step
+    ist[2] = settle
+    return code

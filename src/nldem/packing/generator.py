@@ -26,6 +26,7 @@ thread-count independent).
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
@@ -39,6 +40,9 @@ PHI_GUESS = 0.62  # solid fraction used to derive radii from the count when none
 PHI_INSERT = 0.30  # solid fraction of the random sequential addition
 FACE_DEPTH = 0.25  # end-face layer: spheres whose top is within FACE_DEPTH * r of the face
 ALGORITHM_VERSION = 2  # bump when the algorithm changes (invalidates cached packings)
+# set (to anything but "" / "0") to run the FIRE step loops in Python even for shapes with a compiled
+# SDF (the reference path: tests/test_packing_compiled.py checks that both give the same packing)
+PYTHON_LOOP_ENV = "NLDEM_PACKING_PYTHON_LOOP"
 
 
 def _sample_radii(rng, count, distribution, radius_ratio, r_min, r_max, table):
@@ -200,6 +204,9 @@ class _Relax:
         self.P = 0.0
         self.x_ref = x.copy()
         self.pins = []  # [(idx, normal, offset)]: spheres held tangent to a flat face
+        # the compiled step loop (K.fire_loop) needs the shape's compiled one-point SDF
+        self.compiled = walls.shape.sdf_point is not None and os.environ.get(PYTHON_LOOP_ENV, "") in ("", "0")
+        self._r = np.empty(n)  # work array of the compiled loop
         self._rebuild()
 
     def _rebuild(self):
@@ -241,6 +248,54 @@ class _Relax:
         if 2.0 * math.sqrt(dm2) + 2.0 * (self.s - self.s_ref) * self.bmax > self.skin:
             self._rebuild()
 
+    def _use_compiled(self):
+        """True when the next FIRE steps run in K.fire_loop: a compiled SDF, and every pinned face
+        normal a coordinate axis (then x.n is exact in any summation order, as numpy's matmul)."""
+        if not self.compiled:
+            return False
+        for _, nrm, _ in self.pins:
+            a = np.abs(np.asarray(nrm, dtype=np.float64))
+            if not (np.count_nonzero(a) == 1 and a.max() == 1.0):
+                return False
+        return True
+
+    def _run(self, mode, limit, every=1, target=1.0, rate=0.0, s_cap=0.0, ftol=0.0):
+        """FIRE steps of one driving loop (K.MODE_*) in the compiled K.fire_loop, the Verlet list
+        rebuilt (in Python) whenever the loop returns for it, until the loop's own stop condition:
+        returns K.STOP_LIMIT / STOP_CONVERGED / STOP_SETTLED / STOP_EVERY. The same steps, bit for
+        bit, as forces() + move() in the Python loops; the state (x, v, s, dt, alpha, n_pos, step,
+        P, ov_*) is left as they leave it."""
+        n = len(self.bn)
+        par = n >= K.PAR_MIN
+        pk = K._pair_forces_par if par else K._pair_forces_ser
+        mk = K._fire_move_par if par else K._fire_move_ser
+        jk = K._project_walls_par if par else K._project_walls_ser
+        sdf_f, prm = self.walls.shape.sdf_point
+        nf = len(self.pins)
+        ptr = np.zeros(nf + 1, dtype=np.int64)
+        for q, (idx, _, _) in enumerate(self.pins):
+            ptr[q + 1] = ptr[q] + len(idx)
+        idx = (np.concatenate([np.asarray(p[0], dtype=np.int64) for p in self.pins]) if nf
+               else np.zeros(0, dtype=np.int64))
+        nrm = np.array([p[1] for p in self.pins], dtype=np.float64).reshape(nf, 3)
+        cc = np.array([p[2] for p in self.pins], dtype=np.float64)
+        fs = np.array([self.dt, self.alpha, self.s, self.P], dtype=np.float64)
+        ist = np.array([self.n_pos, self.step, 0], dtype=np.int64)
+        while True:
+            code = K.fire_loop(int(mode), pk, mk, jk, sdf_f, prm, float(self.walls.L), self.x, self.v, self.f,
+                               self.x_ref, self.bn, self._r, self.start, self.nbr, self.ov_max, self.ov_sum,
+                               self.n_cont, np.asarray(self.cand, dtype=np.int64), ptr, idx, nrm, cc, fs, ist,
+                               int(limit), int(every), float(self.dt_max), float(self.alpha0), float(self.s_ref),
+                               float(self.skin), float(self.bmax), float(target), float(rate), float(s_cap),
+                               float(ftol))
+            self.dt, self.alpha, self.s, self.P = float(fs[0]), float(fs[1]), float(fs[2]), float(fs[3])
+            self.n_pos, self.step = int(ist[0]), int(ist[1])
+            if code != K.STOP_REBUILD:
+                return code
+            self._rebuild()
+            if mode == K.MODE_FINISH and self.step < limit and (limit - self.step) % every == 0:
+                return K.STOP_EVERY  # the caller updates floaters / pins first, as the Python loop
+
     def pin(self, idx, nrm, c, r):
         x, v = self.x, self.v
         x[idx] += (c - r[idx] - x[idx] @ nrm)[:, None] * nrm
@@ -269,6 +324,9 @@ class _Relax:
                     t = self.x @ nrm + r
                     idx = np.nonzero(c - t <= face_depth * r)[0]
                     self.pins.append((idx, nrm, c))
+            if self._use_compiled():  # up to the next `every` boundary (or the end) in one call
+                self._run(K.MODE_FINISH, end, every=every)
+                continue
             pw, vv, ff, _ = self.forces()
             self.move(pw, vv, ff)
         return int(inflated.sum())
@@ -276,6 +334,9 @@ class _Relax:
     def grow(self, rate, target, s_cap, max_steps):
         """Scale radii by (1 + g) per step, g = rate clip(1 - P/target, -1, 1), capped at s_cap,
         until s has reached s_cap with P <= target for 50 steps."""
+        if self._use_compiled():
+            self._run(K.MODE_GROW, max_steps, target=target, rate=rate, s_cap=s_cap)
+            return
         settle = 0
         while self.step < max_steps:
             pw, vv, ff, _ = self.forces()
@@ -306,6 +367,9 @@ class _Relax:
     def compress(self, rate, target, max_steps, ftol=1e-2):
         """Barostat (free radii): every FIRE step s *= 1 + rate clip(1 - P/target, -1, 1), until
         |P/target - 1| < 0.1 with max |f| < ftol target. Returns 'converged' or 'budget'."""
+        if self._use_compiled():
+            code = self._run(K.MODE_COMPRESS, max_steps, target=target, rate=rate, ftol=ftol)
+            return "converged" if code == K.STOP_CONVERGED else "budget"
         while self.step < max_steps:
             pw, vv, ff, fm2 = self.forces()
             e = 1.0 - self.P / target
@@ -317,6 +381,9 @@ class _Relax:
 
     def minimise(self, target, max_steps):
         """FIRE at fixed radii until max |f| < 1e-3 target ('converged') or max_steps ('budget')."""
+        if self._use_compiled():
+            code = self._run(K.MODE_MINIMISE, max_steps, target=target)
+            return "converged" if code == K.STOP_CONVERGED else "budget"
         while self.step < max_steps:
             pw, vv, ff, fm2 = self.forces()
             if math.sqrt(fm2) < 1e-3 * target:
