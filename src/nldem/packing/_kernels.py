@@ -15,7 +15,13 @@ NCHUNK = 64
 
 
 def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
-    """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats."""
+    """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats.
+
+    Branch-free form: every list entry computes its force factor g and adds g (dx, dy, dz), with
+    g = 0 for a pair that does not overlap (its 0 * dx adds nothing: a sum that starts at +0.0 is
+    never -0.0, so adding +-0.0 leaves it bit for bit as it is). The result is that of the branchy
+    form (_pair_forces_one) bit for bit, ~1.5x faster (no mispredicted branches). A particle with a
+    coincident neighbour (d <= 1e-12 s) is marked (n_cont = -1) and redone by _pair_forces_one."""
     n = x.shape[0]
     for i in prange(n):
         fx = 0.0
@@ -24,6 +30,7 @@ def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
         om = 0.0
         osum = 0.0
         nc = 0
+        coinc = False
         xi = x[i, 0]
         yi = x[i, 1]
         zi = x[i, 2]
@@ -33,29 +40,77 @@ def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
             dx = xi - x[j, 0]
             dy = yi - x[j, 1]
             dz = zi - x[j, 2]
-            s = ri + r[j]
+            rj = r[j]
+            s = ri + rj
             d2 = dx * dx + dy * dy + dz * dz
-            if d2 < s * s:
-                d = np.sqrt(d2)
-                rm = ri if ri < r[j] else r[j]
-                rel = (s - d) / rm
-                if d > 1e-12 * s:
-                    g = rel / d
-                    fx += g * dx
-                    fy += g * dy
-                    fz += g * dz
-                else:  # coincident centres: deterministic push apart along +-x
-                    fx += rel if i > j else -rel
-                if rel > om:
-                    om = rel
-                osum += rel
-                nc += 1
+            hit = d2 < s * s
+            d = np.sqrt(d2)
+            rm = ri if ri < rj else rj
+            rel = (s - d) / rm
+            far = d > 1e-12 * s
+            g = rel / (d if far else 1.0)  # (a coincident pair is redone below)
+            gm = g if hit else 0.0
+            fx += gm * dx
+            fy += gm * dy
+            fz += gm * dz
+            relm = rel if hit else 0.0
+            om = relm if relm > om else om
+            osum += relm
+            nc += 1 if hit else 0
+            coinc |= hit & (d <= 1e-12 * s)
         f[i, 0] = fx
         f[i, 1] = fy
         f[i, 2] = fz
         ov_max[i] = om
         ov_sum[i] = osum
-        n_cont[i] = nc
+        n_cont[i] = -1 if coinc else nc
+    for i in prange(n):
+        if n_cont[i] < 0:
+            fx, fy, fz, om, osum, nc = _pair_forces_one(i, x, r, start, nbr)
+            f[i, 0] = fx
+            f[i, 1] = fy
+            f[i, 2] = fz
+            ov_max[i] = om
+            ov_sum[i] = osum
+            n_cont[i] = nc
+
+
+@njit(cache=True)
+def _pair_forces_one(i, x, r, start, nbr):
+    """The pair sums of particle i, branchy reference form: (fx, fy, fz, max rel, sum rel, contacts)."""
+    fx = 0.0
+    fy = 0.0
+    fz = 0.0
+    om = 0.0
+    osum = 0.0
+    nc = 0
+    xi = x[i, 0]
+    yi = x[i, 1]
+    zi = x[i, 2]
+    ri = r[i]
+    for k in range(start[i], start[i + 1]):
+        j = nbr[k]
+        dx = xi - x[j, 0]
+        dy = yi - x[j, 1]
+        dz = zi - x[j, 2]
+        s = ri + r[j]
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < s * s:
+            d = np.sqrt(d2)
+            rm = ri if ri < r[j] else r[j]
+            rel = (s - d) / rm
+            if d > 1e-12 * s:
+                g = rel / d
+                fx += g * dx
+                fy += g * dy
+                fz += g * dz
+            else:  # coincident centres: deterministic push apart along +-x
+                fx += rel if i > j else -rel
+            if rel > om:
+                om = rel
+            osum += rel
+            nc += 1
+    return fx, fy, fz, om, osum, nc
 
 
 @njit(cache=True)
