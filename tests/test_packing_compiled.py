@@ -77,3 +77,45 @@ def test_branch_free_pair_kernel_equals_the_branchy_form(kernel):
         ref[1][i], ref[2][i], ref[3][i] = om, osum, nc
     assert ref[3].sum() > n  # many contacts
     assert all(np.array_equal(a, b) for a, b in zip(out, ref))
+
+
+def _finish_run(monkeypatch, python_loop, every):
+    """Stages 1-4 of pack() on 400 spheres with a short compression and a finish whose `every`
+    boundaries are dense (so Verlet rebuilds fall on boundary steps). Returns (state, rebuild steps)."""
+    shape = make_shape("cylinder", diameter=0.03, height=0.06)
+    rebuilds = []
+    orig = generator._Relax._rebuild
+
+    def rec(self):
+        rebuilds.append(self.step)
+        orig(self)
+
+    with monkeypatch.context() as m:
+        if python_loop:
+            m.setenv(generator.PYTHON_LOOP_ENV, "1")
+        else:
+            m.delenv(generator.PYTHON_LOOP_ENV, raising=False)
+        m.setattr(generator._Relax, "_rebuild", rec)
+        rng = np.random.default_rng(11)
+        radii = generator._resolve_radii(shape, 400, rng, "uniform", 2.0, None, None, None)
+        walls = generator._Walls(shape, radii.L)
+        x, bn, s = generator._insert(shape, walls, radii, rng)
+        st = generator._Relax(x, bn, s, walls, skin=0.4)
+        assert st.compiled is not python_loop
+        st.compress(2e-3, 0.0025, 400)
+        faces = [(np.asarray(nrm, dtype=np.float64), float(c) / radii.L) for nrm, c in shape.faces]
+        st.finish_start = st.step
+        n_infl = st.finish(faces, 0.1, 600, 0.005, every=every, grow=1.01)
+        st.minimise(0.0025, st.step + 200)
+    return st, n_infl, rebuilds
+
+
+@pytest.mark.parametrize("every", [2, 3])
+def test_finish_boundaries_that_fall_on_a_rebuild(monkeypatch, every):
+    a, na, ra = _finish_run(monkeypatch, False, every)
+    b, nb, rb = _finish_run(monkeypatch, True, every)
+    end = a.finish_start + 600
+    assert any(a.finish_start < q < end and (end - q) % every == 0 for q in ra)  # the case under test occurs
+    assert ra == rb and na == nb and a.step == b.step
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.bn, b.bn) and np.array_equal(a.v, b.v)
+    assert (a.s, a.dt, a.alpha, a.n_pos, a.P) == (b.s, b.dt, b.alpha, b.n_pos, b.P)
