@@ -8,21 +8,14 @@ import pytest
 from nldem.errors import ConfigError
 from nldem.io.config import load_config
 from nldem.scenarios.runner import build
+from nldem.testing import run_to_end
 
 FAST = ["output.vtk_frames=0", "output.progress=false", "output.plot=false"]
 SMALL = ["specimen.count=1000", "loading.confinement_ramp=1e-3", "loading.hold=10"]
 
 
-def _run_to_end(scen, sim, rows=None):
-    hist = {c: [] for c in scen.history_columns}
-    while True:
-        sim.run(10)
-        row = scen.history_row(sim)
-        for c in hist:
-            hist[c].append(row.get(c, np.nan))
-        if scen.should_stop(sim, hist) or sim.time >= scen.max_time():
-            break
-    return {c: np.asarray(v) for c, v in hist.items()}
+def _run_to_end(scen, sim):
+    return run_to_end(scen, sim)
 
 
 @pytest.fixture(scope="module")

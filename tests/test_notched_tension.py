@@ -7,6 +7,7 @@ import pytest
 
 from nldem.io.config import load_config
 from nldem.scenarios.runner import build
+from nldem.testing import run_to_end
 
 FAST = ["output.vtk_frames=0", "output.progress=false", "output.plot=false"]
 
@@ -39,15 +40,7 @@ def notched_tension():
         "failure.softening=linear", "failure.fracture_energy=150", "stop.drop_fraction=0.02",
         "stop.max_strain=0.006", "bonds.poisson_term=false", "bonds.shear_term=false"] + FAST)
     scen, sim, _ = build(cfg)
-    hist = {c: [] for c in scen.history_columns}
-    while True:
-        sim.run(10)
-        row = scen.history_row(sim)
-        for c in hist:
-            hist[c].append(row.get(c, np.nan))
-        if scen.should_stop(sim, hist) or sim.time >= scen.max_time():
-            break
-    hist = {c: np.asarray(v) for c, v in hist.items()}
+    hist = run_to_end(scen, sim)
     return cfg, scen, sim, hist, scen.summarize(sim, hist)
 
 

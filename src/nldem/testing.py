@@ -80,3 +80,18 @@ class PairRig:
         self.aj = self.d - self.ai
         self.dvn, self.dvt = contact_velocity(self.vi, self.wi, self.vj, self.wj, self.n,
                                               self.ai, self.aj)
+
+
+def run_to_end(scen, sim, every: int = 10) -> dict:
+    """A built scenario (``nldem.scenarios.runner.build``) run by hand, without the runner's
+    output: a history row every ``every`` steps until its stop rule or its largest time.
+    Returns {column: array} over the scenario's history columns (nan where a row lacks one)."""
+    hist = {c: [] for c in scen.history_columns}
+    while True:
+        sim.run(every)
+        row = scen.history_row(sim)
+        for c in hist:
+            hist[c].append(row.get(c, np.nan))
+        if scen.should_stop(sim, hist) or sim.time >= scen.max_time():
+            break
+    return {c: np.asarray(v) for c, v in hist.items()}
