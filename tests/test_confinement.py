@@ -14,16 +14,12 @@ FAST = ["output.vtk_frames=0", "output.progress=false", "output.plot=false"]
 SMALL = ["specimen.count=1000", "loading.confinement_ramp=1e-3", "loading.hold=10"]
 
 
-def _run_to_end(scen, sim):
-    return run_to_end(scen, sim)
-
-
 @pytest.fixture(scope="module")
 def hydro():
     cfg = load_config("hydrostatic", SMALL + ["loading.confinement=10e6"])
     assert cfg["contact"]["wall_friction"] == 0.0  # the default: plates stand in for a fluid
     scen, sim, _ = build(cfg)
-    hist = _run_to_end(scen, sim)
+    hist = run_to_end(scen, sim)
     return scen, sim, hist
 
 
@@ -69,7 +65,7 @@ def test_hydrostatic_with_plate_friction_shows_the_end_restraint():
     p = 10e6
     cfg = load_config("hydrostatic", SMALL + [f"loading.confinement={p}", "contact.wall_friction=0.1"])
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     plates = h["lateral_stress_plates"][-1] / p
     # the plates' friction holds the ends' radial contraction: a tensile share (measured
@@ -93,7 +89,7 @@ def test_surface_detection_covers_the_lateral_surface(hydro):
 def test_servo_holds_a_step_of_its_target_without_overshoot():
     cfg = load_config("hydrostatic", SMALL + ["loading.confinement=5e6"])
     scen, sim, _ = build(cfg)
-    _run_to_end(scen, sim)
+    run_to_end(scen, sim)
     s1, s2 = 5e6, 10e6  # a step of the axial target, the lateral pressure held at 5 MPa
     tau = cfg["loading"]["servo_transits"] * scen.transit
     t_end = sim.time + 8 * tau
@@ -126,7 +122,7 @@ def test_triaxial_lateral_stress_stays_at_p():
     cfg = load_config("triaxial", SMALL + [f"loading.confinement={p}", "contact.wall_friction=0"]
                       + FAST)
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     k, upto = _up_to_peak(h)
     assert s["peak_deviatoric_stress"] > 50e6 and h["broken_bonds"][k] > 100
@@ -153,7 +149,7 @@ def test_triaxial_plate_friction_confines_the_ends_and_is_reported():
                       + FAST)
     assert cfg["contact"]["wall_friction"] == 0.1
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     k, upto = _up_to_peak(h)
     plates = h["lateral_stress_plates"][k] / p
@@ -166,7 +162,7 @@ def test_triaxial_plate_friction_confines_the_ends_and_is_reported():
 def test_tension_breaks_across_its_axis():
     cfg = load_config("tension", ["specimen.count=1000"] + FAST)
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     sr = cfg["failure"]["tensile_strength"]
     # measured at 1,000 spheres: peak 5.18 MPa (σ_R = 6 MPa), stopped by the drop to half of it
@@ -189,7 +185,7 @@ def test_triaxial_unload_reload_loop_gives_the_elastic_secant_modulus():
                                            "failure.surface=none", "loading.cycles=[6e-4]",
                                            "loading.unload_to=0.3", "stop.max_strain=1e-3"])
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     assert len(s["cycles"]) == 1
     loop = s["cycles"][0]
@@ -201,7 +197,7 @@ def test_ucs_unload_reload_loops_report_secant_moduli_that_fall_with_damage():
     cfg = load_config("ucs", ["specimen.count=1000", "loading.velocity=0.2",
                               "loading.cycles=[6e-4, 2e-3]", "loading.unload_to=0.3"] + FAST)
     scen, sim, _ = build(cfg)
-    h = _run_to_end(scen, sim)
+    h = run_to_end(scen, sim)
     s = scen.summarize(sim, h)
     loops = s["cycles"]
     assert len(loops) == 2, loops

@@ -8,6 +8,8 @@ no races, results independent of the thread count. Sums use a fixed chunking (de
 """
 from __future__ import annotations
 
+from collections import namedtuple
+
 import numpy as np
 from numba import njit, prange
 
@@ -407,12 +409,21 @@ def _clip1(e):
     return z
 
 
+#: the arrays of a relaxation that fire_loop reads and writes (generator._Relax's own, no copies)
+FireArrays = namedtuple("FireArrays", "x v f x_ref bn r start nbr ov_max ov_sum n_cont cand")
+#: the face pins as CSR: face q pins the spheres idx[ptr[q]:ptr[q + 1]] to normal nrm[q], offset c[q]
+FacePins = namedtuple("FacePins", "ptr idx nrm c")
+#: slots of fire_loop's float parameters ``fp`` and integer parameters ``ip``
+FP_L, FP_DT_MAX, FP_ALPHA0, FP_S_REF, FP_SKIN, FP_BMAX, FP_TARGET, FP_RATE, FP_S_CAP, FP_FTOL = range(10)
+IP_MODE, IP_LIMIT, IP_EVERY = range(3)
+
+
 @njit(cache=True)
-def fire_loop(mode, pair_k, move_k, proj_k, sdf_point, prm, L, x, v, f, x_ref, bn, r, start, nbr,
-              ov_max, ov_sum, n_cont, cand, pin_ptr, pin_idx, pin_nrm, pin_c, fs, ist, limit, every,
-              dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap, ftol):
-    """FIRE steps of one driving loop (``mode``: MODE_MINIMISE / COMPRESS / GROW / FINISH) until a
-    stop condition; returns its STOP_* code.
+def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
+    """FIRE steps of one driving loop (``ip[IP_MODE]``: MODE_MINIMISE / COMPRESS / GROW / FINISH)
+    until a stop condition; returns its STOP_* code. ``A``: FireArrays; ``pins``: FacePins;
+    ``fp``: float64 [FP_*] (length scale L, dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap,
+    ftol); ``ip``: int64 [IP_*] (mode, step limit, every).
 
     Per step, as the Python path: r = bn s; pair forces (``pair_k``) and P = chunk_sum(ov_sum) /
     contact count; fire_dots; the loop's own test and radius update (minimise: stop when
@@ -425,8 +436,15 @@ def fire_loop(mode, pair_k, move_k, proj_k, sdf_point, prm, L, x, v, f, x_ref, b
     must be coordinate axes, so that x.n is exact in any summation order), step += 1 and the Verlet
     skin test. Runs while step < ``limit``; finish also stops at (limit - step) % every == 0.
 
-    State in and out: fs = [dt, alpha, s, P], ist = [n_pos, step, settle]. ``r`` is a work array
-    (it holds bn s on return)."""
+    State in and out: fs = [dt, alpha, s, P], ist = [n_pos, step, settle]. ``A.r`` is a work
+    array (it holds bn s on return)."""
+    x, v, f, x_ref, bn, r = A.x, A.v, A.f, A.x_ref, A.bn, A.r
+    start, nbr, ov_max, ov_sum, n_cont, cand = A.start, A.nbr, A.ov_max, A.ov_sum, A.n_cont, A.cand
+    pin_ptr, pin_idx, pin_nrm, pin_c = pins.ptr, pins.idx, pins.nrm, pins.c
+    L, dt_max, alpha0, s_ref = fp[FP_L], fp[FP_DT_MAX], fp[FP_ALPHA0], fp[FP_S_REF]
+    skin, bmax, target, rate = fp[FP_SKIN], fp[FP_BMAX], fp[FP_TARGET], fp[FP_RATE]
+    s_cap, ftol = fp[FP_S_CAP], fp[FP_FTOL]
+    mode, limit, every = ip[IP_MODE], ip[IP_LIMIT], ip[IP_EVERY]
     n = x.shape[0]
     dt = fs[0]
     alpha = fs[1]

@@ -277,17 +277,17 @@ class _Relax:
             ptr[q + 1] = ptr[q] + len(idx)
         idx = (np.concatenate([np.asarray(p[0], dtype=np.int64) for p in self.pins]) if nf
                else np.zeros(0, dtype=np.int64))
-        nrm = np.array([p[1] for p in self.pins], dtype=np.float64).reshape(nf, 3)
-        cc = np.array([p[2] for p in self.pins], dtype=np.float64)
+        pins = K.FacePins(ptr, idx, np.array([p[1] for p in self.pins], dtype=np.float64).reshape(nf, 3),
+                          np.array([p[2] for p in self.pins], dtype=np.float64))
         fs = np.array([self.dt, self.alpha, self.s, self.P], dtype=np.float64)
         ist = np.array([self.n_pos, self.step, 0], dtype=np.int64)
+        ip = np.array([mode, limit, every], dtype=np.int64)  # K.IP_* slots
         while True:
-            code = K.fire_loop(int(mode), pk, mk, jk, sdf_f, prm, float(self.walls.L), self.x, self.v, self.f,
-                               self.x_ref, self.bn, self._r, self.start, self.nbr, self.ov_max, self.ov_sum,
-                               self.n_cont, np.asarray(self.cand, dtype=np.int64), ptr, idx, nrm, cc, fs, ist,
-                               int(limit), int(every), float(self.dt_max), float(self.alpha0), float(self.s_ref),
-                               float(self.skin), float(self.bmax), float(target), float(rate), float(s_cap),
-                               float(ftol))
+            A = K.FireArrays(self.x, self.v, self.f, self.x_ref, self.bn, self._r, self.start, self.nbr,
+                             self.ov_max, self.ov_sum, self.n_cont, np.asarray(self.cand, dtype=np.int64))
+            fp = np.array([self.walls.L, self.dt_max, self.alpha0, self.s_ref, self.skin, self.bmax,
+                           target, rate, s_cap, ftol], dtype=np.float64)  # K.FP_* slots
+            code = K.fire_loop(pk, mk, jk, sdf_f, prm, A, pins, fs, ist, fp, ip)
             self.dt, self.alpha, self.s, self.P = float(fs[0]), float(fs[1]), float(fs[2]), float(fs[3])
             self.n_pos, self.step = int(ist[0]), int(ist[1])
             if code != K.STOP_REBUILD:

@@ -88,6 +88,31 @@ class LoadTest(Scenario):
         vals = [v for v in (e["low"], e["high"]) if v > 0]
         return vals or None
 
+    @staticmethod
+    def energy_split(history, lig) -> dict:
+        """Where the work of fracture went, per unit crack area ``lig`` [m²] (bending: the
+        ligament B(H − a0); tension: the net section) [J/m²], from the energy budget at the stop
+        (DESIGN §6.1): ``fracture_energy_bonds`` = energy_broken / lig (the bonds' damage and
+        breaking: the part the softening law is built to dissipate);
+        ``fracture_energy_dissipated`` = (W_ext − E_kin − E_bonds − E_contacts) / lig (all that
+        the specimen dissipated: W_F less what it would give back on unloading, i.e. the RILEM
+        tail to P = 0 with the stored energy released, not extrapolated);
+        ``fracture_energy_viscous`` and ``fracture_energy_friction``: the dashpots' and the
+        sliding contacts' shares; ``stored_energy_fraction``: (E_kin + E_bonds + E_contacts)
+        / W_ext at the stop."""
+        need = ("energy_external", "energy_kinetic", "energy_bonds", "energy_contacts",
+                "energy_viscous", "energy_friction", "energy_broken")
+        if any(k not in history or len(history[k]) == 0 for k in need) or lig <= 0:
+            return {}
+        e = {k: float(history[k][-1]) for k in need}
+        stored = e["energy_kinetic"] + e["energy_bonds"] + e["energy_contacts"]
+        w = e["energy_external"]
+        return {"fracture_energy_bonds": e["energy_broken"] / lig,
+                "fracture_energy_dissipated": (w - stored) / lig,
+                "fracture_energy_viscous": e["energy_viscous"] / lig,
+                "fracture_energy_friction": e["energy_friction"] / lig,
+                "stored_energy_fraction": stored / w if w > 0 else math.nan}
+
     def summarize_peak(self, history) -> dict:
         if self._last < self.cfg["stop"]["drop_fraction"] * self.peak:
             stopped = "drop"

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from ..packing.shapes import Shape, register_shape
+from ..packing.shapes import Shape, _box2d, cylinder, register_shape
 from .loadtest import LoadTest, linear_fit
 
 
@@ -32,17 +32,12 @@ def notched_cylinder(diameter=0.1, height=0.2, notch_depth=0.01, notch_width=0.0
         raise ValueError(f"notched_cylinder: groove {a} × {w} m must fit the cylinder "
                          f"Ø{d} × {h} m")
 
+    body = cylinder(d, h)
+
     def sdf(p):
-        q = np.hypot(p[:, 0], p[:, 1])
-        dq, dz = q - R, np.abs(p[:, 2]) - 0.5 * h
-        cyl = (np.sqrt(np.maximum(dq, 0.0) ** 2 + np.maximum(dz, 0.0) ** 2)
-               + np.minimum(np.maximum(dq, dz), 0.0))
-        # the groove: R - a < q (extended 1 cm outside), |z| < w/2, as a 2-D box in (q, z)
-        gq = np.abs(q - (R - a + 0.5 * (a + 0.01))) - 0.5 * (a + 0.01)
-        gz = np.abs(p[:, 2]) - 0.5 * w
-        groove = (np.sqrt(np.maximum(gq, 0.0) ** 2 + np.maximum(gz, 0.0) ** 2)
-                  + np.minimum(np.maximum(gq, gz), 0.0))
-        return np.maximum(cyl, -groove)
+        # the cylinder less the groove: R - a < ρ < R + 1 cm (past the mantle), |z| < w/2
+        groove = _box2d(np.hypot(p[:, 0], p[:, 1]), p[:, 2], R - a, R + 0.01, -0.5 * w, 0.5 * w)
+        return np.maximum(body.sdf(p), -groove)
 
     vol = math.pi * R * R * h - math.pi * (R * R - (R - a) ** 2) * w
     faces = (((0.0, 0.0, 1.0), 0.5 * h), ((0.0, 0.0, -1.0), 0.5 * h))
@@ -117,9 +112,7 @@ class Tension(LoadTest):
         the bonds' dissipation equal G_F A on this crack; and ``crack_area_share_total`` =
         s · (dissipated) / (G_F A), the same with the dashpots and friction counted. Meaningful
         once the crack has cut the section (load near 0: stop.drop_fraction small)."""
-        from .bending import Bending
-
-        out = Bending.energy_split(history, self.area)
+        out = self.energy_split(history, self.area)
         f = self.cfg["failure"]
         if out and f["softening"] != "none":
             s, gf = f["crack_area_share"], f["fracture_energy"]
