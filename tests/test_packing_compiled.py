@@ -59,7 +59,7 @@ def test_user_sdf_and_tilted_faces_keep_the_python_loop():
 
 
 @pytest.mark.parametrize("kernel", [K._pair_forces_ser, K._pair_forces_par])
-def test_compacting_pair_kernel_equals_the_branchy_form(kernel):
+def test_branch_free_pair_kernel_equals_the_branchy_form(kernel):
     from nldem.neighbors import neighbour_list
 
     rng = np.random.default_rng(4)
@@ -69,7 +69,7 @@ def test_compacting_pair_kernel_equals_the_branchy_form(kernel):
     start, nbr = neighbour_list(x, r, 0.4, half=False)
     x[7] = x[nbr[start[7]]]  # a coincident pair: the +-x push of the branchy form
     out = [np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)]
-    kernel(x, r, start, nbr, *out, np.empty(len(nbr), dtype=np.int64))
+    kernel(x, r, start, nbr, *out)
     ref = [np.zeros((n, 3)), np.zeros(n), np.zeros(n), np.zeros(n, dtype=np.int64)]
     for i in range(n):
         fx, fy, fz, om, osum, nc = K._pair_forces_one(i, x, r, start, nbr)
@@ -119,14 +119,3 @@ def test_finish_boundaries_that_fall_on_a_rebuild(monkeypatch, every):
     assert ra == rb and na == nb and a.step == b.step
     assert np.array_equal(a.x, b.x) and np.array_equal(a.bn, b.bn) and np.array_equal(a.v, b.v)
     assert (a.s, a.dt, a.alpha, a.n_pos, a.P) == (b.s, b.dt, b.alpha, b.n_pos, b.P)
-
-
-@pytest.mark.parametrize("kernel", [K._step_sums_ser, K._step_sums_par])
-def test_one_pass_step_sums_equal_chunk_sum_and_fire_dots(kernel):
-    rng = np.random.default_rng(9)
-    for n in (0, 5, 1000, 70001):
-        v, f = rng.normal(size=(n, 3)), rng.normal(size=(n, 3))
-        ov_sum, n_cont = rng.random(n), rng.integers(0, 9, n)
-        osum, nc, pw, vv, ff, fm = kernel(v, f, ov_sum, n_cont)
-        assert (osum, nc) == (K.chunk_sum(ov_sum), int(n_cont.sum()))
-        assert (pw, vv, ff, fm) == K.fire_dots(v, f)

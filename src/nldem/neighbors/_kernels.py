@@ -133,46 +133,12 @@ def _fill_neighbours(x, r, margin, dims, cell_of, cell_start, items, half, start
 
 
 @njit(cache=True)
-def _half_to_full(start_h, nbr_h):
-    """Both-direction CSR list from a half one (j > i, ascending per i), in O(m), serial.
-
-    The neighbours of j below j are the i < j whose half segment holds j: a counting transpose
-    that visits i in ascending order appends them in ascending order. They come first, then j's
-    own half segment (all above j), so every full segment is ascending without a sort."""
-    n = start_h.shape[0] - 1
-    low = np.zeros(n, dtype=np.int64)
-    for k in range(nbr_h.shape[0]):
-        low[nbr_h[k]] += 1
-    start = np.zeros(n + 1, dtype=np.int64)
-    for i in range(n):
-        start[i + 1] = start[i] + low[i] + (start_h[i + 1] - start_h[i])
-    out = np.empty(start[n], dtype=np.int64)
-    fill = start[:-1].copy()
-    for i in range(n):
-        for k in range(start_h[i], start_h[i + 1]):
-            j = nbr_h[k]
-            out[fill[j]] = i
-            fill[j] += 1
-    _copy_half(start_h, nbr_h, start, low, out)
-    return start, out
-
-
-@njit(parallel=True, cache=True)
-def _copy_half(start_h, nbr_h, start, low, out):
-    n = start_h.shape[0] - 1
-    for i in prange(n):
-        b = start[i] + low[i] - start_h[i]
-        for k in range(start_h[i], start_h[i + 1]):
-            out[b + k] = nbr_h[k]
-
-
-@njit(cache=True)
 def neighbour_csr(x, r, margin, half, max_cells):
     """CSR neighbour list of all j with |x_i - x_j| <= r_i + r_j + margin.
 
     half=True keeps only j > i (each pair once). Returns (start int64[n+1], nbr int64[m]); the
-    neighbours of i are nbr[start[i]:start[i+1]], sorted ascending. The full list (half=False) is
-    the half one transposed (_half_to_full): each pair's distance is tested once, not twice."""
+    neighbours of i are nbr[start[i]:start[i+1]], sorted ascending.
+    """
     n = x.shape[0]
     start = np.zeros(n + 1, dtype=np.int64)
     if n == 0:
@@ -188,14 +154,12 @@ def neighbour_csr(x, r, margin, half, max_cells):
         cell = 1e-300
     dims, edge = grid_dims(lo, hi, cell, max_cells)
     cell_of, cell_start, items = bin_particles(x, lo, edge, dims)
-    cnt = _count_neighbours(x, r, margin, dims, cell_of, cell_start, items, True)
+    cnt = _count_neighbours(x, r, margin, dims, cell_of, cell_start, items, half)
     for i in range(n):
         start[i + 1] = start[i] + cnt[i]
     out = np.empty(start[n], dtype=np.int64)
-    _fill_neighbours(x, r, margin, dims, cell_of, cell_start, items, True, start, out)
-    if half:
-        return start, out
-    return _half_to_full(start, out)
+    _fill_neighbours(x, r, margin, dims, cell_of, cell_start, items, half, start, out)
+    return start, out
 
 
 @njit(cache=True)

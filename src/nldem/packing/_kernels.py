@@ -16,66 +16,56 @@ from numba import njit, prange
 NCHUNK = 64
 
 
-def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont, hit):
+def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
     """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats.
 
-    Two passes per particle, both branch-free. The first tests every list entry for overlap
-    (d² < (r_i + r_j)², multiplications only) and compacts the overlapping j into the particle's
-    own segment of the work array ``hit`` (int64, len(nbr)): an unconditional store and a
-    conditional advance. The second runs the square root and the two divisions on those pairs
-    only. A pair that does not overlap added exactly +-0.0 in the single-pass form (a sum that
-    starts at +0.0 is never -0.0, so adding +-0.0 leaves it bit for bit as it is), so leaving it
-    out gives the same sums in the same order: the result is that of the branchy form
-    (_pair_forces_one) bit for bit. The square root and the two divisions are the costly part of
-    an entry, and ~40% of the Verlet neighbours do not overlap (161,000-sphere shear specimen,
-    skin 0.4: 9.7 entries, 5.7 overlaps per sphere). A particle with a coincident neighbour
-    (d <= 1e-12 s) is marked (n_cont = -1) and redone by _pair_forces_one."""
+    Branch-free form: every list entry computes its force factor g and adds g (dx, dy, dz), with
+    g = 0 for a pair that does not overlap (its 0 * dx adds nothing: a sum that starts at +0.0 is
+    never -0.0, so adding +-0.0 leaves it bit for bit as it is). The result is that of the branchy
+    form (_pair_forces_one) bit for bit, ~1.5x faster (no mispredicted branches). A particle with a
+    coincident neighbour (d <= 1e-12 s) is marked (n_cont = -1) and redone by _pair_forces_one."""
     n = x.shape[0]
     for i in prange(n):
-        xi = x[i, 0]
-        yi = x[i, 1]
-        zi = x[i, 2]
-        ri = r[i]
-        a = start[i]
-        m = a
-        for k in range(a, start[i + 1]):
-            j = nbr[k]
-            dx = xi - x[j, 0]
-            dy = yi - x[j, 1]
-            dz = zi - x[j, 2]
-            s = ri + r[j]
-            hit[m] = j
-            m += 1 if dx * dx + dy * dy + dz * dz < s * s else 0
         fx = 0.0
         fy = 0.0
         fz = 0.0
         om = 0.0
         osum = 0.0
+        nc = 0
         coinc = False
-        for q in range(a, m):
-            j = hit[q]
+        xi = x[i, 0]
+        yi = x[i, 1]
+        zi = x[i, 2]
+        ri = r[i]
+        for k in range(start[i], start[i + 1]):
+            j = nbr[k]
             dx = xi - x[j, 0]
             dy = yi - x[j, 1]
             dz = zi - x[j, 2]
             rj = r[j]
             s = ri + rj
-            d = np.sqrt(dx * dx + dy * dy + dz * dz)
+            d2 = dx * dx + dy * dy + dz * dz
+            hit = d2 < s * s
+            d = np.sqrt(d2)
             rm = ri if ri < rj else rj
             rel = (s - d) / rm
             far = d > 1e-12 * s
             g = rel / (d if far else 1.0)  # (a coincident pair is redone below)
-            fx += g * dx
-            fy += g * dy
-            fz += g * dz
-            om = rel if rel > om else om
-            osum += rel
-            coinc |= not far
+            gm = g if hit else 0.0
+            fx += gm * dx
+            fy += gm * dy
+            fz += gm * dz
+            relm = rel if hit else 0.0
+            om = relm if relm > om else om
+            osum += relm
+            nc += 1 if hit else 0
+            coinc |= hit & (d <= 1e-12 * s)
         f[i, 0] = fx
         f[i, 1] = fy
         f[i, 2] = fz
         ov_max[i] = om
         ov_sum[i] = osum
-        n_cont[i] = -1 if coinc else m - a
+        n_cont[i] = -1 if coinc else nc
     for i in prange(n):
         if n_cont[i] < 0:
             fx, fy, fz, om, osum, nc = _pair_forces_one(i, x, r, start, nbr)
@@ -165,61 +155,6 @@ def fire_dots(v, f):
         if fm[c] > tm:
             tm = fm[c]
     return tp, tv, tf, tm
-
-
-def _step_sums(v, f, ov_sum, n_cont):
-    """The per-step sums of the compiled loop in one pass: (Σ ov_sum as chunk_sum, Σ n_cont, and
-    fire_dots' P = Σ f.v, Σ v.v, Σ f.f, max |f|²). Each chunk of the fixed NCHUNK chunking is
-    summed in index order and the chunks are added in chunk order, as chunk_sum and fire_dots do,
-    so the results are theirs bit for bit; the chunks are independent, so they run in parallel."""
-    n = v.shape[0]
-    so = np.zeros(NCHUNK)
-    sc = np.zeros(NCHUNK, dtype=np.int64)
-    p = np.zeros(NCHUNK)
-    vv = np.zeros(NCHUNK)
-    ff = np.zeros(NCHUNK)
-    fm = np.zeros(NCHUNK)
-    step = (n + NCHUNK - 1) // NCHUNK
-    for c in prange(NCHUNK):
-        a = c * step
-        b = min(n, a + step)
-        s0 = 0.0
-        c0 = 0
-        sp = 0.0
-        sv = 0.0
-        sf = 0.0
-        mf = 0.0
-        for i in range(a, b):
-            s0 += ov_sum[i]
-            c0 += n_cont[i]
-            for k in range(3):
-                sp += f[i, k] * v[i, k]
-                sv += v[i, k] * v[i, k]
-                sf += f[i, k] * f[i, k]
-            q = f[i, 0] * f[i, 0] + f[i, 1] * f[i, 1] + f[i, 2] * f[i, 2]
-            if q > mf:
-                mf = q
-        so[c] = s0
-        sc[c] = c0
-        p[c] = sp
-        vv[c] = sv
-        ff[c] = sf
-        fm[c] = mf
-    to = 0.0
-    tc = 0
-    tp = 0.0
-    tv = 0.0
-    tf = 0.0
-    tm = 0.0
-    for c in range(NCHUNK):
-        to += so[c]
-        tc += sc[c]
-        tp += p[c]
-        tv += vv[c]
-        tf += ff[c]
-        if fm[c] > tm:
-            tm = fm[c]
-    return to, tc, tp, tv, tf, tm
 
 
 def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
@@ -417,8 +352,6 @@ def _project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
 PAR_MIN = 50_000
 _pair_forces_par = njit(parallel=True, cache=True)(_pair_forces)
 _pair_forces_ser = njit(cache=True)(_pair_forces)
-_step_sums_par = njit(parallel=True, cache=True)(_step_sums)
-_step_sums_ser = njit(cache=True)(_step_sums)
 _fire_move_par = njit(parallel=True, cache=True)(_fire_move)
 _fire_move_ser = njit(cache=True)(_fire_move)
 _count_close_par = njit(parallel=True, cache=True)(_count_close)
@@ -427,12 +360,9 @@ _project_walls_par = njit(parallel=True, cache=True)(_project_walls)
 _project_walls_ser = njit(cache=True)(_project_walls)
 
 
-def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont, hit=None):
-    """_pair_forces, parallel from PAR_MIN particles; ``hit``: its work array (allocated if None)."""
-    if hit is None:
-        hit = np.empty(len(nbr), dtype=np.int64)
+def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
     k = _pair_forces_par if len(r) >= PAR_MIN else _pair_forces_ser
-    return k(x, r, start, nbr, f, ov_max, ov_sum, n_cont, hit)
+    return k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
 
 
 def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
@@ -480,7 +410,7 @@ def _clip1(e):
 
 
 #: the arrays of a relaxation that fire_loop reads and writes (generator._Relax's own, no copies)
-FireArrays = namedtuple("FireArrays", "x v f x_ref bn r start nbr hit ov_max ov_sum n_cont cand")
+FireArrays = namedtuple("FireArrays", "x v f x_ref bn r start nbr ov_max ov_sum n_cont cand")
 #: the face pins as CSR: face q pins the spheres idx[ptr[q]:ptr[q + 1]] to normal nrm[q], offset c[q]
 FacePins = namedtuple("FacePins", "ptr idx nrm c")
 #: slots of fire_loop's float parameters ``fp`` and integer parameters ``ip``
@@ -489,15 +419,14 @@ IP_MODE, IP_LIMIT, IP_EVERY = range(3)
 
 
 @njit(cache=True)
-def fire_loop(pair_k, sums_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
+def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
     """FIRE steps of one driving loop (``ip[IP_MODE]``: MODE_MINIMISE / COMPRESS / GROW / FINISH)
     until a stop condition; returns its STOP_* code. ``A``: FireArrays; ``pins``: FacePins;
     ``fp``: float64 [FP_*] (length scale L, dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap,
     ftol); ``ip``: int64 [IP_*] (mode, step limit, every).
 
-    Per step, as the Python path: r = bn s; pair forces (``pair_k``, work array ``A.hit``); in one
-    pass (``sums_k``, _step_sums) P = chunk_sum(ov_sum) / contact count and fire_dots; the loop's
-    own test and radius update (minimise: stop when
+    Per step, as the Python path: r = bn s; pair forces (``pair_k``) and P = chunk_sum(ov_sum) /
+    contact count; fire_dots; the loop's own test and radius update (minimise: stop when
     max |f| < 1e-3 target; compress: stop when |1 - P/target| < 0.1 and max |f| < ftol target,
     else s *= 1 + rate clip(1 - P/target); grow: s = min(s (1 + rate clip(1 - P/target)), s_cap)
     and stop after more than 50 settled steps); then the FIRE 2.0 move (mixing / dt / alpha / n_pos
@@ -510,7 +439,7 @@ def fire_loop(pair_k, sums_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, 
     State in and out: fs = [dt, alpha, s, P], ist = [n_pos, step, settle]. ``A.r`` is a work
     array (it holds bn s on return)."""
     x, v, f, x_ref, bn, r = A.x, A.v, A.f, A.x_ref, A.bn, A.r
-    start, nbr, hit, ov_max, ov_sum, n_cont, cand = A.start, A.nbr, A.hit, A.ov_max, A.ov_sum, A.n_cont, A.cand
+    start, nbr, ov_max, ov_sum, n_cont, cand = A.start, A.nbr, A.ov_max, A.ov_sum, A.n_cont, A.cand
     pin_ptr, pin_idx, pin_nrm, pin_c = pins.ptr, pins.idx, pins.nrm, pins.c
     L, dt_max, alpha0, s_ref = fp[FP_L], fp[FP_DT_MAX], fp[FP_ALPHA0], fp[FP_S_REF]
     skin, bmax, target, rate = fp[FP_SKIN], fp[FP_BMAX], fp[FP_TARGET], fp[FP_RATE]
@@ -529,9 +458,12 @@ def fire_loop(pair_k, sums_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, 
         # --- forces (as _Relax.forces) ---
         for i in range(n):
             r[i] = bn[i] * s
-        pair_k(x, r, start, nbr, f, ov_max, ov_sum, n_cont, hit)
-        osum, nc, pw, vv, ff, fm2 = sums_k(v, f, ov_sum, n_cont)
-        P = osum / nc if nc else 0.0
+        pair_k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
+        nc = 0
+        for i in range(n):
+            nc += n_cont[i]
+        P = chunk_sum(ov_sum) / nc if nc else 0.0
+        pw, vv, ff, fm2 = fire_dots(v, f)
         # --- the driving loop's test and radius update ---
         if mode == MODE_MINIMISE:
             if np.sqrt(fm2) < 1e-3 * target:

@@ -212,7 +212,6 @@ class _Relax:
     def _rebuild(self):
         r = self.bn * self.s
         self.start, self.nbr = neighbour_list(self.x, r, self.skin, half=False)
-        self._hit = np.empty(len(self.nbr), dtype=np.int64)  # work array of the pair kernel
         d = self.walls.sdf(self.x)
         self.cand = np.nonzero(d > -(r + self.skin))[0]
         self.x_ref[:] = self.x
@@ -220,8 +219,7 @@ class _Relax:
         self.n_rebuild += 1
 
     def forces(self):
-        K.pair_forces(self.x, self.bn * self.s, self.start, self.nbr, self.f, self.ov_max, self.ov_sum, self.n_cont,
-                      self._hit)
+        K.pair_forces(self.x, self.bn * self.s, self.start, self.nbr, self.f, self.ov_max, self.ov_sum, self.n_cont)
         nc = int(self.n_cont.sum())
         self.P = K.chunk_sum(self.ov_sum) / nc if nc else 0.0
         return K.fire_dots(self.v, self.f)
@@ -270,7 +268,6 @@ class _Relax:
         n = len(self.bn)
         par = n >= K.PAR_MIN
         pk = K._pair_forces_par if par else K._pair_forces_ser
-        sk = K._step_sums_par if par else K._step_sums_ser
         mk = K._fire_move_par if par else K._fire_move_ser
         jk = K._project_walls_par if par else K._project_walls_ser
         sdf_f, prm = self.walls.shape.sdf_point
@@ -286,11 +283,11 @@ class _Relax:
         ist = np.array([self.n_pos, self.step, 0], dtype=np.int64)
         ip = np.array([mode, limit, every], dtype=np.int64)  # K.IP_* slots
         while True:
-            A = K.FireArrays(self.x, self.v, self.f, self.x_ref, self.bn, self._r, self.start, self.nbr, self._hit,
+            A = K.FireArrays(self.x, self.v, self.f, self.x_ref, self.bn, self._r, self.start, self.nbr,
                              self.ov_max, self.ov_sum, self.n_cont, np.asarray(self.cand, dtype=np.int64))
             fp = np.array([self.walls.L, self.dt_max, self.alpha0, self.s_ref, self.skin, self.bmax,
                            target, rate, s_cap, ftol], dtype=np.float64)  # K.FP_* slots
-            code = K.fire_loop(pk, sk, mk, jk, sdf_f, prm, A, pins, fs, ist, fp, ip)
+            code = K.fire_loop(pk, mk, jk, sdf_f, prm, A, pins, fs, ist, fp, ip)
             self.dt, self.alpha, self.s, self.P = float(fs[0]), float(fs[1]), float(fs[2]), float(fs[3])
             self.n_pos, self.step = int(ist[0]), int(ist[1])
             if code != K.STOP_REBUILD:

@@ -193,13 +193,7 @@ def shear_specimen(diameter=0.150, height=0.080, boring_diameter=0.045, boring_w
 # (tests/test_packing.py checks it on random points); the packer's results do not change.
 @njit(cache=True)
 def _cylinder_point(x, y, z, prm):
-    return _cylinder_q(math.hypot(x, y), z, prm)
-
-
-@njit(cache=True, inline="always")
-def _cylinder_q(q, z, prm):
-    """The cylinder's SDF at distance q = hypot(x, y) from its axis, height z."""
-    dq = q - prm[0]
+    dq = math.hypot(x, y) - prm[0]
     dz = abs(z) - prm[1]
     a = max(dq, 0.0)
     b = max(dz, 0.0)
@@ -229,7 +223,7 @@ def _box2d_point(q, z, r0, r1, z0, z1):
 @njit(cache=True)
 def _shear_specimen_point(x, y, z, prm):
     q = math.hypot(x, y)
-    cyl = _cylinder_q(q, z, prm)  # (hypot once: the packer's wall projection calls this 7 times a sphere)
+    cyl = _cylinder_point(x, y, z, prm)
     top = _box2d_point(q, z, prm[2], prm[3], prm[4], prm[5])
     bot = _box2d_point(q, z, prm[2], prm[3], prm[6], prm[7])
     return max(cyl, -min(top, bot))
