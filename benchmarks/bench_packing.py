@@ -2,9 +2,13 @@
 
     NUMBA_NUM_THREADS=2 python benchmarks/bench_packing.py                 # 12,000 spheres
     python benchmarks/bench_packing.py --counts 2000 12000 161000 --shapes cylinder shear_specimen
+    python benchmarks/bench_packing.py --counts 161000 --shapes shear_specimen --compare SAVED.npz
 
 Each case: one warm-up pack (JIT compile / cache load, not timed), then the timed pack. Prints one
-JSON object: {"cases": [{shape, count, seconds, threads, report...}], ...}.
+JSON object: {"cases": [{shape, count, seconds, threads, report...}], ...}. --compare SAVED.npz
+(one shape and count only; a file of ``nldem.packing.cached_pack``'s cache): each case also says
+whether its x and r equal SAVED's bit for bit ("identical"), for before/after timings of two
+checkouts (PYTHONPATH=OTHER/src) that must give the same packing.
 """
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ import time
 KEYS = ("solid_fraction", "mean_bonds", "floater_fraction", "floater_fraction_interior", "floater_fraction_surface",
         "surface_fraction", "max_overlap_rel", "fabric_anisotropy", "shrunk_for_overlap",
         "face_flatness", "tol_rel_for_mean_bonds_9", "boring_intrusion_rel", "ligament_particles",
-        "boundary_violation_rel", "steps", "inflated_floaters", "jammed")
+        "boundary_violation_rel", "steps", "neighbour_rebuilds", "inflated_floaters", "jammed")
 
 
 def main(argv=None):
@@ -26,7 +30,10 @@ def main(argv=None):
     ap.add_argument("--shapes", nargs="+", default=["cylinder", "shear_specimen"])
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", help="also write the JSON here")
+    ap.add_argument("--compare", help="a saved packing (.npz with x, r) to compare with bit for bit")
     a = ap.parse_args(argv)
+    if a.compare and len(a.counts) * len(a.shapes) != 1:
+        ap.error("--compare needs one shape and one count")
 
     import numba
 
@@ -46,6 +53,11 @@ def main(argv=None):
             dt = time.perf_counter() - t
             case = {"shape": shape_name, "count": n, "seconds": round(dt, 2)}
             case.update({k: p.report.get(k) for k in KEYS})
+            if a.compare:
+                import numpy as np
+
+                ref = np.load(a.compare)
+                case["identical"] = bool(np.array_equal(ref["x"], p.x) and np.array_equal(ref["r"], p.r))
             cases.append(case)
             print(json.dumps(case), flush=True, file=__import__("sys").stderr)
     res = {"benchmark": "packing", "threads": numba.get_num_threads(), "cpu_count": os.cpu_count(),
