@@ -1,7 +1,9 @@
 """User-defined yield surfaces: the worked example in docs/examples/my_surface.py, registration
 rules, and parameters from the [failure] table."""
 import math
-import runpy
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,9 +27,13 @@ def example():
     return load_surface_module(str(EXAMPLE))
 
 
-def test_example_runs_as_a_script(capsys):
-    runpy.run_path(str(EXAMPLE), run_name="__main__")
-    out = capsys.readouterr().out
+def test_example_runs_as_a_script(tmp_path):
+    # A process of its own with its own numba cache: numba keys cached functions by file, not by
+    # module name, so an entry compiled when nldem loaded the file as nldem_user_surface_my_surface
+    # (the fixture above, another worker) cannot be loaded by a run as __main__.
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    out = subprocess.run([sys.executable, str(EXAMPLE)], env=env, capture_output=True, text=True,
+                         check=True).stdout
     assert "hoek_brown" in out and "broken bonds [0]" in out
 
 
