@@ -310,7 +310,7 @@ def test_shrink_overlapping_hand_computed():
 # --- the compiled wall projection (issue 19: packing speed) must not change any packing ----------
 @pytest.mark.parametrize("name", ["cylinder", "box", "shear_specimen"])
 def test_compiled_sdf_and_projection_agree_bit_for_bit_with_the_array_code(name):
-    from nldem.packing._kernels import _project_walls_par, _project_walls_ser
+    from nldem.packing._kernels import bound_kernels
     from nldem.packing.generator import _Walls
 
     sh = make_shape(name)
@@ -329,9 +329,9 @@ def test_compiled_sdf_and_projection_agree_bit_for_bit_with_the_array_code(name)
     xa, va = x0.copy(), v0.copy()
     na = _Walls(plain, L).project(xa, va, r, cand)
     assert na > 1000  # many spheres were outside and were moved
-    for kernel in (_project_walls_ser, _project_walls_par):
+    for par in (False, True):
         xb, vb = x0.copy(), v0.copy()
-        nb = kernel(f, prm, L, xb, vb, r, cand, 4, 1e-4)
+        nb = bound_kernels(f, par).project(prm, L, xb, vb, r, cand, 4, 1e-4)
         assert nb == na and np.array_equal(xa, xb) and np.array_equal(va, vb)
 
 

@@ -8,6 +8,7 @@ no races, results independent of the thread count. Sums use a fixed chunking (de
 """
 from __future__ import annotations
 
+import types as pytypes
 from collections import namedtuple
 
 import numpy as np
@@ -292,15 +293,18 @@ def _count_close(x, r, start, nbr, gap_max):
     return z
 
 
-@njit(inline="always")
-def _sdf_scaled(sdf_point, prm, L, px, py, pz):
-    """The packer's normalised SDF, sdf(p L) / L, of one point (as _Walls.sdf)."""
-    return sdf_point(px * L, py * L, pz * L, prm) / L
+#: the shape's one-point SDF (``Shape.sdf_point``) and the kernels fire_loop calls: names that each
+#: bound copy of _project_walls / fire_loop (:func:`bound_kernels`) has in its own globals. Called
+#: by name, they are linked into the caller at compile time, which numba's disk cache can keep;
+#: passed as function arguments they could not be cached (a compile in every process).
+_SDF = _PAIR_K = _MOVE_K = _PROJ_K = None
 
 
-def _project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
+def _project_walls(prm, L, x, v, r, cand, iters, h):
     """Compiled form of ``_Walls.project``, sphere by sphere with the same operations in the same
-    order (so the same result bit for bit): a sphere of ``cand`` whose centre has sdf > -r is moved
+    order (so the same result bit for bit), sdf(p) = _SDF(p L) / L the packer's normalised SDF (as
+    _Walls.sdf; _SDF bound by :func:`bound_kernels`): a sphere of ``cand`` whose centre has
+    sdf > -r is moved
     onto sdf = -r along the SDF's central-difference gradient (step ``h``, normalised) and loses its
     outward velocity, up to ``iters`` times. Returns the number of projections."""
     total = 0
@@ -310,15 +314,15 @@ def _project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
             px = x[i, 0]
             py = x[i, 1]
             pz = x[i, 2]
-            d = _sdf_scaled(sdf_point, prm, L, px, py, pz)
+            d = _SDF(px * L, py * L, pz * L, prm) / L
             if not d > -r[i]:
                 break
-            gx = (_sdf_scaled(sdf_point, prm, L, px + h, py, pz)
-                  - _sdf_scaled(sdf_point, prm, L, px - h, py, pz)) / (2 * h)
-            gy = (_sdf_scaled(sdf_point, prm, L, px, py + h, pz)
-                  - _sdf_scaled(sdf_point, prm, L, px, py - h, pz)) / (2 * h)
-            gz = (_sdf_scaled(sdf_point, prm, L, px, py, pz + h)
-                  - _sdf_scaled(sdf_point, prm, L, px, py, pz - h)) / (2 * h)
+            gx = (_SDF((px + h) * L, py * L, pz * L, prm) / L
+                  - _SDF((px - h) * L, py * L, pz * L, prm) / L) / (2 * h)
+            gy = (_SDF(px * L, (py + h) * L, pz * L, prm) / L
+                  - _SDF(px * L, (py - h) * L, pz * L, prm) / L) / (2 * h)
+            gz = (_SDF(px * L, py * L, (pz + h) * L, prm) / L
+                  - _SDF(px * L, py * L, (pz - h) * L, prm) / L) / (2 * h)
             nrm = np.sqrt(gx * gx + gy * gy + gz * gz)
             if nrm < 1e-12:
                 gx = 0.0
@@ -350,14 +354,35 @@ def _project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
 # Small systems use the serial one: on a busy 2-core machine the per-step barrier of a parallel
 # region costs more than the work below ~50k particles. Results are identical either way.
 PAR_MIN = 50_000
-_pair_forces_par = njit(parallel=True, cache=True)(_pair_forces)
-_pair_forces_ser = njit(cache=True)(_pair_forces)
-_fire_move_par = njit(parallel=True, cache=True)(_fire_move)
-_fire_move_ser = njit(cache=True)(_fire_move)
-_count_close_par = njit(parallel=True, cache=True)(_count_close)
-_count_close_ser = njit(cache=True)(_count_close)
-_project_walls_par = njit(parallel=True, cache=True)(_project_walls)
-_project_walls_ser = njit(cache=True)(_project_walls)
+
+
+def _build(func, suffix, parallel, cache=True, **names):
+    """``njit(parallel=parallel, cache=cache)`` of a copy of ``func`` named ``func`` + ``suffix``,
+    with the global ``names`` bound to the given objects in the copy's own globals.
+
+    numba's on-disk cache keys an entry by the function's qualified name, line and signature, not
+    by its compile flags or globals: two builds of one function (serial and parallel) would share
+    one cache entry, and whichever was compiled first would be loaded for both (until session 9
+    the "parallel" packing kernels ran the serial code whenever the serial one was cached first,
+    which a small warm-up packing does). The copy has a name of its own, hence its own entry."""
+    glob = func.__globals__
+    if names:
+        glob = dict(glob)
+        glob.update(names)
+    g = pytypes.FunctionType(func.__code__, glob, func.__name__ + suffix, func.__defaults__,
+                             func.__closure__)
+    g.__qualname__ = func.__qualname__ + suffix
+    g.__module__ = func.__module__
+    g.__doc__ = func.__doc__
+    return njit(parallel=parallel, cache=cache)(g)
+
+
+_pair_forces_par = _build(_pair_forces, "_par", True)
+_pair_forces_ser = _build(_pair_forces, "_ser", False)
+_fire_move_par = _build(_fire_move, "_par", True)
+_fire_move_ser = _build(_fire_move, "_ser", False)
+_count_close_par = _build(_count_close, "_par", True)
+_count_close_ser = _build(_count_close, "_ser", False)
 
 
 def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
@@ -376,8 +401,7 @@ def count_close(x, r, start, nbr, gap_max):
 
 
 def project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
-    k = _project_walls_par if len(x) >= PAR_MIN else _project_walls_ser
-    return k(sdf_point, prm, L, x, v, r, cand, iters, h)
+    return bound_kernels(sdf_point, len(x) >= PAR_MIN).project(prm, L, x, v, r, cand, iters, h)
 
 
 # --- the FIRE step loop, compiled (issue 19: packing speed) --------------------------------------
@@ -418,20 +442,21 @@ FP_L, FP_DT_MAX, FP_ALPHA0, FP_S_REF, FP_SKIN, FP_BMAX, FP_TARGET, FP_RATE, FP_S
 IP_MODE, IP_LIMIT, IP_EVERY = range(3)
 
 
-@njit(cache=True)
-def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
+def fire_loop(prm, A, pins, fs, ist, fp, ip):
     """FIRE steps of one driving loop (``ip[IP_MODE]``: MODE_MINIMISE / COMPRESS / GROW / FINISH)
-    until a stop condition; returns its STOP_* code. ``A``: FireArrays; ``pins``: FacePins;
+    until a stop condition; returns its STOP_* code. Not jitted itself: :func:`bound_kernels`
+    compiles copies with the SDF's ``prm`` and kernels _PAIR_K, _MOVE_K, _PROJ_K (pair forces,
+    FIRE move, wall projection) bound. ``A``: FireArrays; ``pins``: FacePins;
     ``fp``: float64 [FP_*] (length scale L, dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap,
     ftol); ``ip``: int64 [IP_*] (mode, step limit, every).
 
-    Per step, as the Python path: r = bn s; pair forces (``pair_k``) and P = chunk_sum(ov_sum) /
+    Per step, as the Python path: r = bn s; pair forces (_PAIR_K) and P = chunk_sum(ov_sum) /
     contact count; fire_dots; the loop's own test and radius update (minimise: stop when
     max |f| < 1e-3 target; compress: stop when |1 - P/target| < 0.1 and max |f| < ftol target,
     else s *= 1 + rate clip(1 - P/target); grow: s = min(s (1 + rate clip(1 - P/target)), s_cap)
     and stop after more than 50 settled steps); then the FIRE 2.0 move (mixing / dt / alpha / n_pos
-    bookkeeping, half-step undo after an uphill step, ``move_k``), the wall projection of the
-    candidates ``cand`` (``proj_k`` with the compiled SDF ``sdf_point``), the face pins (CSR
+    bookkeeping, half-step undo after an uphill step, _MOVE_K), the wall projection of the
+    candidates ``cand`` (_PROJ_K), the face pins (CSR
     ``pin_ptr`` / ``pin_idx`` per face with normal ``pin_nrm`` and offset ``pin_c``; the normals
     must be coordinate axes, so that x.n is exact in any summation order), step += 1 and the Verlet
     skin test. Runs while step < ``limit``; finish also stops at (limit - step) % every == 0.
@@ -458,7 +483,7 @@ def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
         # --- forces (as _Relax.forces) ---
         for i in range(n):
             r[i] = bn[i] * s
-        pair_k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
+        _PAIR_K(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
         nc = 0
         for i in range(n):
             nc += n_cont[i]
@@ -509,11 +534,11 @@ def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
             dt = 1e-3 if 1e-3 > d1 else d1
             alpha = alpha0
             n_pos = 0
-        dm2 = move_k(x, v, f, x_ref, dt, mix, coef, reset, 0.1)
+        dm2 = _MOVE_K(x, v, f, x_ref, dt, mix, coef, reset, 0.1)
         for i in range(n):
             r[i] = bn[i] * s
         if cand.shape[0] > 0:
-            proj_k(sdf_point, prm, L, x, v, r, cand, 4, 1e-4)
+            _PROJ_K(prm, L, x, v, r, cand, 4, 1e-4)
         for q in range(pin_c.shape[0]):  # as _Relax.pin, face after face
             n0 = pin_nrm[q, 0]
             n1 = pin_nrm[q, 1]
@@ -544,3 +569,31 @@ def fire_loop(pair_k, move_k, proj_k, sdf_point, prm, A, pins, fs, ist, fp, ip):
     ist[1] = step
     ist[2] = settle
     return code
+
+
+
+#: the built-in one-point SDFs whose bound kernels numba may keep on disk (name of each copy)
+_CACHED_SDFS = {}
+BoundKernels = namedtuple("BoundKernels", "project loop")
+_BOUND = {}
+
+
+def bound_kernels(sdf_point, par):
+    """(project, loop): _project_walls and fire_loop compiled for one SDF (a jitted one-point
+    function f(x, y, z, prm)) and the parallel (par) or serial per-particle kernels, made once per
+    process. The built-in shapes' copies are cached on disk under names of their own; a user
+    SDF's are not (two user functions of one name would share a cache entry)."""
+    key = (sdf_point, bool(par))
+    if key not in _BOUND:
+        if not _CACHED_SDFS:
+            from . import shapes
+            _CACHED_SDFS.update({shapes._cylinder_point: "cylinder", shapes._box_point: "box",
+                                 shapes._shear_specimen_point: "shear_specimen"})
+        name = _CACHED_SDFS.get(sdf_point)
+        cache = name is not None
+        suffix = f"_{name or 'user'}_{'par' if par else 'ser'}"
+        proj = _build(_project_walls, suffix, par, cache, _SDF=sdf_point)
+        pair_k, move_k = (_pair_forces_par, _fire_move_par) if par else (_pair_forces_ser, _fire_move_ser)
+        loop = _build(fire_loop, suffix, False, cache, _PAIR_K=pair_k, _MOVE_K=move_k, _PROJ_K=proj)
+        _BOUND[key] = BoundKernels(proj, loop)
+    return _BOUND[key]

@@ -267,10 +267,8 @@ class _Relax:
         P, ov_*) is left as they leave it."""
         n = len(self.bn)
         par = n >= K.PAR_MIN
-        pk = K._pair_forces_par if par else K._pair_forces_ser
-        mk = K._fire_move_par if par else K._fire_move_ser
-        jk = K._project_walls_par if par else K._project_walls_ser
         sdf_f, prm = self.walls.shape.sdf_point
+        loop = K.bound_kernels(sdf_f, par).loop
         nf = len(self.pins)
         ptr = np.zeros(nf + 1, dtype=np.int64)
         for q, (idx, _, _) in enumerate(self.pins):
@@ -287,7 +285,7 @@ class _Relax:
                              self.ov_max, self.ov_sum, self.n_cont, np.asarray(self.cand, dtype=np.int64))
             fp = np.array([self.walls.L, self.dt_max, self.alpha0, self.s_ref, self.skin, self.bmax,
                            target, rate, s_cap, ftol], dtype=np.float64)  # K.FP_* slots
-            code = K.fire_loop(pk, mk, jk, sdf_f, prm, A, pins, fs, ist, fp, ip)
+            code = loop(prm, A, pins, fs, ist, fp, ip)
             self.dt, self.alpha, self.s, self.P = float(fs[0]), float(fs[1]), float(fs[2]), float(fs[3])
             self.n_pos, self.step = int(ist[0]), int(ist[1])
             if code != K.STOP_REBUILD:
