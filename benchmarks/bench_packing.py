@@ -4,7 +4,8 @@
     python benchmarks/bench_packing.py --counts 2000 12000 161000 --shapes cylinder shear_specimen
     python benchmarks/bench_packing.py --counts 161000 --shapes shear_specimen --compare SAVED.npz
 
-Each case: one warm-up pack (JIT compile / cache load, not timed), then the timed pack. Prints one
+Each case: warm-up packs (JIT compile / cache load of the serial and the parallel kernels, not
+timed), then the timed pack. Prints one
 JSON object: {"cases": [{shape, count, seconds, threads, report...}], ...}. --compare SAVED.npz
 (one shape and count only; a file of ``nldem.packing.cached_pack``'s cache): each case also says
 whether its x and r equal SAVED's bit for bit ("identical"), for before/after timings of two
@@ -41,8 +42,10 @@ def main(argv=None):
 
     params = {"cylinder": dict(diameter=0.1, height=0.2), "shear_specimen": {},
               "box": dict(size=(0.022, 0.022, 0.044))}
-    t = time.perf_counter()
-    pack(make_shape("cylinder", diameter=0.03, height=0.06), 200, seed=0)
+    t = time.perf_counter()  # both kernel builds: serial (200 spheres) and parallel (PAR_MIN up)
+    from nldem.packing._kernels import PAR_MIN
+    for n in (200, max(PAR_MIN, 200)):
+        pack(make_shape("cylinder", diameter=0.03, height=0.06), n, seed=0)
     warm = time.perf_counter() - t
     cases = []
     for shape_name in a.shapes:

@@ -339,7 +339,7 @@ _DETERMINISM_SCRIPT = textwrap.dedent("""
     K.PAR_MIN = 10 ** 9  # the packing's serial kernels
     ser = pack(shape, 300, seed=5, max_steps=200, finish_steps=20)
     out["pack_serial_x"], out["pack_serial_r"] = ser.x, ser.r
-    K.PAR_MIN = 0  # its parallel kernels, even at this size
+    K.PAR_MIN, K.PAR_THREADS_MIN = 0, 1  # its parallel kernels, even at this size and on one thread
     pk = pack(shape, 300, seed=5, max_steps=200, finish_steps=20)
     out["pack_x"], out["pack_r"] = pk.x, pk.r
     mat = Material(40e9, 0.2, 2400.0)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import types as pytypes
 from collections import namedtuple
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -116,16 +117,16 @@ def _pair_forces_one(i, x, r, start, nbr):
     return fx, fy, fz, om, osum, nc
 
 
-@njit(cache=True)
-def fire_dots(v, f):
-    """(P = sum f.v, sum v.v, sum f.f, max |f|^2) with a fixed chunking (deterministic)."""
+def _fire_dots(v, f):
+    """(P = sum f.v, sum v.v, sum f.f, max |f|^2) with a fixed chunking (deterministic: the
+    chunks' sums do not depend on which thread forms them, and are added in order)."""
     n = v.shape[0]
     p = np.zeros(NCHUNK)
     vv = np.zeros(NCHUNK)
     ff = np.zeros(NCHUNK)
     fm = np.zeros(NCHUNK)
     step = (n + NCHUNK - 1) // NCHUNK
-    for c in range(NCHUNK):
+    for c in prange(NCHUNK):
         a = c * step
         b = min(n, a + step)
         sp = 0.0
@@ -297,7 +298,7 @@ def _count_close(x, r, start, nbr, gap_max):
 #: bound copy of _project_walls / fire_loop (:func:`bound_kernels`) has in its own globals. Called
 #: by name, they are linked into the caller at compile time, which numba's disk cache can keep;
 #: passed as function arguments they could not be cached (a compile in every process).
-_SDF = _PAIR_K = _MOVE_K = _PROJ_K = None
+_SDF = _PAIR_K = _MOVE_K = _PROJ_K = _DOTS_K = None
 
 
 def _project_walls(prm, L, x, v, r, cand, iters, h):
@@ -351,9 +352,18 @@ def _project_walls(prm, L, x, v, r, cand, iters, h):
 
 
 # Each per-particle kernel exists twice: parallel (prange) and serial (prange acts as range).
-# Small systems use the serial one: on a busy 2-core machine the per-step barrier of a parallel
-# region costs more than the work below ~50k particles. Results are identical either way.
-PAR_MIN = 50_000
+# The parallel ones run from PAR_MIN particles when numba has PAR_THREADS_MIN threads or more.
+# Measured with both builds working (session 9, 2 threads, whole packings of cylinders): the
+# parallel kernels are faster from 500 spheres up (0.54 against 0.75 s at 500, 9.4 against 13.3 s
+# at 12,000), but on one thread slower (17.3 against 14.0 s at 12,000). Results are identical
+# either way.
+PAR_MIN = 500
+PAR_THREADS_MIN = 2
+
+
+def use_parallel(n):
+    """True when the packing of n particles runs the parallel kernels (PAR_MIN, PAR_THREADS_MIN)."""
+    return n >= PAR_MIN and numba.get_num_threads() >= PAR_THREADS_MIN
 
 
 def _build(func, suffix, parallel, cache=True, **names):
@@ -379,6 +389,8 @@ def _build(func, suffix, parallel, cache=True, **names):
 
 _pair_forces_par = _build(_pair_forces, "_par", True)
 _pair_forces_ser = _build(_pair_forces, "_ser", False)
+_fire_dots_par = _build(_fire_dots, "_par", True)
+fire_dots = _build(_fire_dots, "_ser", False)
 _fire_move_par = _build(_fire_move, "_par", True)
 _fire_move_ser = _build(_fire_move, "_ser", False)
 _count_close_par = _build(_count_close, "_par", True)
@@ -386,22 +398,22 @@ _count_close_ser = _build(_count_close, "_ser", False)
 
 
 def pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
-    k = _pair_forces_par if len(r) >= PAR_MIN else _pair_forces_ser
+    k = _pair_forces_par if use_parallel(len(r)) else _pair_forces_ser
     return k(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
 
 
 def fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
-    k = _fire_move_par if len(x) >= PAR_MIN else _fire_move_ser
+    k = _fire_move_par if use_parallel(len(x)) else _fire_move_ser
     return k(x, v, f, x_ref, dt, mix, coef, reset, maxstep)
 
 
 def count_close(x, r, start, nbr, gap_max):
-    k = _count_close_par if len(r) >= PAR_MIN else _count_close_ser
+    k = _count_close_par if use_parallel(len(r)) else _count_close_ser
     return k(x, r, start, nbr, gap_max)
 
 
 def project_walls(sdf_point, prm, L, x, v, r, cand, iters, h):
-    return bound_kernels(sdf_point, len(x) >= PAR_MIN).project(prm, L, x, v, r, cand, iters, h)
+    return bound_kernels(sdf_point, use_parallel(len(x))).project(prm, L, x, v, r, cand, iters, h)
 
 
 # --- the FIRE step loop, compiled (issue 19: packing speed) --------------------------------------
@@ -445,8 +457,9 @@ IP_MODE, IP_LIMIT, IP_EVERY = range(3)
 def fire_loop(prm, A, pins, fs, ist, fp, ip):
     """FIRE steps of one driving loop (``ip[IP_MODE]``: MODE_MINIMISE / COMPRESS / GROW / FINISH)
     until a stop condition; returns its STOP_* code. Not jitted itself: :func:`bound_kernels`
-    compiles copies with the SDF's ``prm`` and kernels _PAIR_K, _MOVE_K, _PROJ_K (pair forces,
-    FIRE move, wall projection) bound. ``A``: FireArrays; ``pins``: FacePins;
+    compiles copies with the SDF and the kernels _PAIR_K, _MOVE_K, _PROJ_K, _DOTS_K (pair forces,
+    FIRE move, wall projection, the step's sums) bound, serial or parallel (its own per-particle
+    loops too). ``A``: FireArrays; ``pins``: FacePins;
     ``fp``: float64 [FP_*] (length scale L, dt_max, alpha0, s_ref, skin, bmax, target, rate, s_cap,
     ftol); ``ip``: int64 [IP_*] (mode, step limit, every).
 
@@ -481,14 +494,14 @@ def fire_loop(prm, A, pins, fs, ist, fp, ip):
     code = STOP_LIMIT
     while step < limit:
         # --- forces (as _Relax.forces) ---
-        for i in range(n):
+        for i in prange(n):
             r[i] = bn[i] * s
         _PAIR_K(x, r, start, nbr, f, ov_max, ov_sum, n_cont)
         nc = 0
-        for i in range(n):
+        for i in prange(n):  # an integer sum: the same in any order
             nc += n_cont[i]
         P = chunk_sum(ov_sum) / nc if nc else 0.0
-        pw, vv, ff, fm2 = fire_dots(v, f)
+        pw, vv, ff, fm2 = _DOTS_K(v, f)
         # --- the driving loop's test and radius update ---
         if mode == MODE_MINIMISE:
             if np.sqrt(fm2) < 1e-3 * target:
@@ -526,7 +539,7 @@ def fire_loop(prm, A, pins, fs, ist, fp, ip):
             coef = 0.0
             reset = True
             h = 0.5 * dt
-            for i in range(n):
+            for i in prange(n):
                 x[i, 0] -= h * v[i, 0]
                 x[i, 1] -= h * v[i, 1]
                 x[i, 2] -= h * v[i, 2]
@@ -535,7 +548,7 @@ def fire_loop(prm, A, pins, fs, ist, fp, ip):
             alpha = alpha0
             n_pos = 0
         dm2 = _MOVE_K(x, v, f, x_ref, dt, mix, coef, reset, 0.1)
-        for i in range(n):
+        for i in prange(n):
             r[i] = bn[i] * s
         if cand.shape[0] > 0:
             _PROJ_K(prm, L, x, v, r, cand, 4, 1e-4)
@@ -593,7 +606,11 @@ def bound_kernels(sdf_point, par):
         cache = name is not None
         suffix = f"_{name or 'user'}_{'par' if par else 'ser'}"
         proj = _build(_project_walls, suffix, par, cache, _SDF=sdf_point)
-        pair_k, move_k = (_pair_forces_par, _fire_move_par) if par else (_pair_forces_ser, _fire_move_ser)
-        loop = _build(fire_loop, suffix, False, cache, _PAIR_K=pair_k, _MOVE_K=move_k, _PROJ_K=proj)
+        if par:
+            pair_k, move_k, dots_k = _pair_forces_par, _fire_move_par, _fire_dots_par
+        else:
+            pair_k, move_k, dots_k = _pair_forces_ser, _fire_move_ser, fire_dots
+        loop = _build(fire_loop, suffix, par, cache, _PAIR_K=pair_k, _MOVE_K=move_k, _PROJ_K=proj,
+                      _DOTS_K=dots_k)
         _BOUND[key] = BoundKernels(proj, loop)
     return _BOUND[key]

@@ -266,7 +266,7 @@ class _Relax:
         bit, as forces() + move() in the Python loops; the state (x, v, s, dt, alpha, n_pos, step,
         P, ov_*) is left as they leave it."""
         n = len(self.bn)
-        par = n >= K.PAR_MIN
+        par = K.use_parallel(n)
         sdf_f, prm = self.walls.shape.sdf_point
         loop = K.bound_kernels(sdf_f, par).loop
         nf = len(self.pins)
