@@ -41,15 +41,16 @@ def test_restart_reproduces_the_uninterrupted_run_bit_for_bit(tmp_path):
 
 def test_sigint_writes_a_checkpoint_that_resumes(tmp_path):
     out = tmp_path / "run"
-    cmd = [sys.executable, "-m", "nldem.cli", "run", "elastic", "--quiet", "--out", str(out)]
+    cmd = [sys.executable, "-m", "nldem.cli", "run", "elastic", "--quiet", "--out", str(out),
+           "--checkpoint-every", "0.5"]
     for o in ["specimen.count=300", "loading.hold=10000000", "output.vtk_frames=0", "output.plot=false"]:
         cmd += ["--set", o]
     env = dict(os.environ, NUMBA_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while not (out / "config.toml").exists() and time.time() < deadline:
+    deadline = time.time() + 300
+    # in the loop (a periodic checkpoint is there): a signal in the set-up ends the run at once
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline:
         time.sleep(0.2)
-    time.sleep(2.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
@@ -62,6 +63,27 @@ def test_sigint_writes_a_checkpoint_that_resumes(tmp_path):
         run(None, out_dir=out, quiet=True, resume=True, stop_after_steps=50)
     meta2, _ = load_checkpoint(out / "checkpoint.npz")
     assert meta2["step"] >= meta["step"] + 50
+
+
+def test_a_signal_during_the_set_up_ends_the_run_at_once_and_leaves_no_folder(tmp_path):
+    """SIGTERM while the specimen is packed (100,000 spheres: minutes): the run does not wait for
+    the packing to end, writes no packing and no checkpoint, removes the folder it had made (the
+    same command can run again) and exits with 130."""
+    out, cache = tmp_path / "run", tmp_path / "packings"
+    cmd = [sys.executable, "-m", "nldem.cli", "run", "ucs", "--quiet", "--out", str(out),
+           "--set", "specimen.count=100000"]
+    env = dict(os.environ, NUMBA_NUM_THREADS="1", NLDEM_CACHE=str(cache))
+    proc = subprocess.Popen(cmd, env=env, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (out / "config.toml").exists() and time.time() < deadline:
+        time.sleep(0.1)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=600)
+    assert proc.returncode == 130, err[-2000:]
+    assert "during the set-up" in err or "before the first step" in err, err[-2000:]
+    assert not out.exists()
+    assert not list(cache.glob("*.npz")) if cache.exists() else True  # the packing never ended
 
 
 def test_too_large_time_step_stops_with_the_instability_message(tmp_path):

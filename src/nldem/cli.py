@@ -137,8 +137,8 @@ def main(argv=None) -> int:
             traceback.print_exc()
         print(f"nldem: error: {exc}", file=sys.stderr)
         return getattr(exc, "exit_code", 2)
-    except KeyboardInterrupt:
-        print("nldem: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:  # Ctrl-C outside a run's loop, or during its set-up
+        print(f"nldem: {exc}" if str(exc) else "nldem: interrupted", file=sys.stderr)
         return 130
 
 

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -133,11 +134,18 @@ def write_frame(vtk: VtkSeries, sim: Simulation, only_missing: bool = False) -> 
 
 
 class _Signals:
-    """SIGINT/SIGTERM set a flag; the loop then writes a checkpoint and a partial summary."""
+    """SIGINT/SIGTERM set a flag; the loop then writes a checkpoint and a partial summary.
+
+    During the set-up (:meth:`setup`: the packing and the bonds, minutes for a large specimen)
+    there is nothing to checkpoint yet and the flag would only be seen once it is over, so there a
+    signal raises :class:`SetupInterrupted` at once (the next Python step: within about a second, a
+    compiled packing call being that long). Nothing is half-written by it: the packing cache is
+    written atomically."""
 
     def __init__(self):
         self.caught = None
         self._old = {}
+        self._setup = False
 
     def __enter__(self):
         import signal
@@ -153,6 +161,21 @@ class _Signals:
         import signal
 
         self.caught = signal.Signals(signum).name
+        if self._setup:
+            self._setup = False
+            raise SetupInterrupted(f"run interrupted ({self.caught}) during the set-up, before "
+                                   f"the first step: nothing to resume, run the command again")
+
+    @contextmanager
+    def setup(self):
+        """Within this block a signal (or one caught before it) raises SetupInterrupted at once."""
+        if self.caught:
+            raise SetupInterrupted(f"run interrupted ({self.caught}) before the first step")
+        self._setup = True
+        try:
+            yield
+        finally:
+            self._setup = False
 
     def __exit__(self, *exc):
         import signal
@@ -164,6 +187,12 @@ class _Signals:
 
 class Interrupted(NldemError):
     """The run was stopped by a signal after writing a checkpoint and a partial summary."""
+
+
+class SetupInterrupted(KeyboardInterrupt):
+    """A signal during the set-up, before the first step (nothing written but the packing
+    cache, atomically). A KeyboardInterrupt, so that no ``except Exception`` on its way (numba's
+    compiler has some) takes it for an error."""
 
 
 def _common_summary(scen, sim, spec, dt_crit, wall, setup_s, threads, complete=True, ejected=0,
@@ -260,7 +289,13 @@ def _run(source, overrides, out_dir, quiet, overwrite, checkpoint_every, resume,
     try:
         cfg, out, checkpoint, fresh_dir = _prepare_output(source, overrides, out_dir, overwrite,
                                                           resume)
-        st = _build_or_restore(cfg, out, checkpoint)
+        try:
+            with signals.setup():  # the packing and the bonds: a signal ends the run at once
+                st = _build_or_restore(cfg, out, checkpoint)
+        except SetupInterrupted:
+            if fresh_dir and not resume:  # leave the folder as it was: the command can run again
+                _remove_fresh_output(out)
+            raise
         st.summary_extra = dict(summary_extra or {})
         _check_space(st, resume, fresh_dir, quiet)
         _open_outputs(st, quiet, resume)
@@ -306,6 +341,17 @@ class _RunState:
 
 
 # --- the stages -----------------------------------------------------------------------------------
+
+def _remove_fresh_output(out: Path) -> None:
+    """Remove what a fresh run had written in its new (or empty) folder before its set-up was
+    interrupted: config.toml, then the folder itself if nothing else is in it."""
+    try:
+        (out / "config.toml").unlink(missing_ok=True)
+        if not any(out.iterdir()):
+            out.rmdir()
+    except OSError:
+        pass
+
 
 def _prepare_output(source, overrides, out_dir, overwrite, resume):
     """(resolved config, output directory, (meta, arrays) of the checkpoint or None, whether
