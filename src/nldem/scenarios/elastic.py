@@ -30,21 +30,50 @@ from .base import Scenario, plates_z
 AT_REST = 1e-4
 
 
+class MidStrain:
+    """(ε_zz, ε_rr) of positions x from a least-squares fit over the particles with
+    |z| < fraction·H/2 (H and the selection from the reference positions x0): ε_zz the slope of
+    u_z vs z, ε_rr that of u_r = ε_rr r through the axis. What depends on x0 alone (the
+    selection, the radii, the radial directions) is computed once, at construction: a history row
+    then costs two fits (the same arithmetic as before, bit for bit)."""
+
+    def __init__(self, x0, height_fraction=0.5):
+        z0 = x0[:, 2]
+        zc = 0.5 * (z0.min() + z0.max())
+        half = 0.5 * (z0.max() - z0.min())
+        mid = np.flatnonzero(np.abs(z0 - zc) < height_fraction * half)
+        self.x0 = x0
+        self.mid = mid
+        self.z0 = z0[mid]
+        rad = np.hypot(x0[mid, 0], x0[mid, 1])
+        ok = rad > 1e-12
+        self.ring = mid[ok]
+        self.er = np.stack([x0[mid, 0][ok] / rad[ok], x0[mid, 1][ok] / rad[ok]], 1)
+        self.rad = rad[ok]
+        self.rad2 = np.sum(rad[ok] ** 2)
+
+    def __call__(self, x):
+        x0 = self.x0
+        ezz = np.polyfit(self.z0, x[self.mid, 2] - x0[self.mid, 2], 1)[0]
+        ur = np.sum((x[self.ring, :2] - x0[self.ring, :2]) * self.er, axis=1)
+        # u_r = ε_rr r  (through the origin: the axis does not move on average)
+        err = float(np.sum(ur * self.rad) / self.rad2)
+        return float(ezz), err
+
+
 def axial_and_radial_strain(x0, x, r, height_fraction=0.5):
-    """(ε_zz, ε_rr) from a least-squares fit over particles with |z| < fraction·H/2 (H from x0)."""
-    z0 = x0[:, 2]
-    zc = 0.5 * (z0.min() + z0.max())
-    half = 0.5 * (z0.max() - z0.min())
-    mid = np.abs(z0 - zc) < height_fraction * half
-    u = x - x0
-    ezz = np.polyfit(z0[mid], u[mid, 2], 1)[0]
-    rad = np.hypot(x0[mid, 0], x0[mid, 1])
-    ok = rad > 1e-12
-    er = np.stack([x0[mid, 0][ok] / rad[ok], x0[mid, 1][ok] / rad[ok]], 1)
-    ur = np.sum(u[mid][ok, :2] * er, axis=1)
-    # u_r = ε_rr r  (through the origin: the axis does not move on average)
-    err = float(np.sum(ur * rad[ok]) / np.sum(rad[ok] ** 2))
-    return float(ezz), err
+    """(ε_zz, ε_rr) from a least-squares fit over particles with |z| < fraction·H/2 (H from x0);
+    :class:`MidStrain` for many x of one x0."""
+    return MidStrain(x0, height_fraction)(x)
+
+
+def mid_strain(owner, x0):
+    """The :class:`MidStrain` of x0 kept on ``owner`` (a scenario), made again when x0 is another
+    array (a restored run)."""
+    ms = getattr(owner, "_mid_strain", None)
+    if ms is None or ms.x0 is not x0:
+        ms = owner._mid_strain = MidStrain(x0)
+    return ms
 
 
 class Elastic(Scenario):
@@ -80,7 +109,7 @@ class Elastic(Scenario):
         if not self.held and sim.time >= self.t_ramp:
             sim.walls.velocity[:] = 0.0
             self.held = True
-        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
+        ezz, err = mid_strain(self, sim.p.x0)(sim.p.x)
         return {"step": sim.step_count, "time": sim.time, "plate_strain": self._plate_strain(sim),
                 "stress": self._stress(sim), "kinetic_energy": sim.kinetic_energy(),
                 "work": sim.work, "axial_strain_mid": -ezz, "radial_strain_mid": err}

@@ -13,7 +13,7 @@ import numpy as np
 
 from .base import plates_z
 from .cycles import Cycles, CyclesMixin, check_cycles
-from .elastic import axial_and_radial_strain
+from .elastic import mid_strain
 from .loadtest import LoadTest, linear_fit
 
 FIT_RANGE = (0.1, 0.5)  # fraction of the peak stress used for apparent E and ν
@@ -67,7 +67,7 @@ class UCS(CyclesMixin, LoadTest):
 
     def record(self, sim) -> dict:
         row = super().record(sim)
-        ezz, err = axial_and_radial_strain(sim.p.x0, sim.p.x, sim.p.r)
+        ezz, err = mid_strain(self, sim.p.x0)(sim.p.x)
         row["axial_strain_mid"] = -ezz
         row["radial_strain_mid"] = err
         row["cycle_phase"] = self.cycles.phase
