@@ -14,6 +14,7 @@ counted in :attr:`Monitor.ejected`. A particle outside the box that is still bon
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .errors import EnergyCreationError, InstabilityError
 
@@ -51,6 +52,7 @@ class Monitor:
         self.max_overlap = max_overlap
         self.e_floor = None
         self.ejected = np.zeros(len(x), dtype=bool)
+        self._any_ejected = False
         from .material import GAMMA, POISSON_ON, SHEAR_ON, YOUNG
 
         rho = float(np.sum(sim.p.m) / np.sum(sim.p.volume)) if sim.p.n else 1.0
@@ -119,21 +121,23 @@ class Monitor:
 
     def check(self, sim) -> None:
         p = sim.p
-        bad = ~np.isfinite(p.x).all(axis=1) | ~np.isfinite(p.v).all(axis=1)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
+        k, outside = _scan_particles(p.x, p.v, self.lo, self.hi, self.ejected)
+        if k >= 0:
             raise InstabilityError(f"particle {k} has a non-finite position or velocity at step "
                                    f"{sim.step_count}: {self._advice(sim)}")
-        out = ((p.x < self.lo) | (p.x > self.hi)).any(axis=1) & ~self.ejected
-        if out.any():  # new ones only: the ejected stay out, and need no bond count every row
+        out = (((p.x < self.lo) | (p.x > self.hi)).any(axis=1) & ~self.ejected if outside
+               else None)
+        if outside:  # new ones only: the ejected stay out, and need no bond count every row
             b = sim.b
             ok = b.intact == 1
             bonded = (np.bincount(b.i[ok], minlength=p.n) + np.bincount(b.j[ok], minlength=p.n)) > 0
             self.ejected |= out & ~bonded
+            self._any_ejected = bool(self.ejected.any())
             out &= bonded
-        p.v[self.ejected] = 0.0
-        p.w[self.ejected] = 0.0
-        if out.any():
+        if self._any_ejected:
+            p.v[self.ejected] = 0.0
+            p.w[self.ejected] = 0.0
+        if outside and out.any():
             k = int(np.flatnonzero(out)[0])
             raise InstabilityError(f"particle {k} left the domain at step {sim.step_count} "
                                    f"(x = {p.x[k].tolist()} m): {self._advice(sim)}")
@@ -172,9 +176,44 @@ class Monitor:
                                        f"{self._advice(sim)}")
         b = sim.b
         if b.nb:
-            stretch = b.dist / b.d0
-            k = int(np.argmin(stretch))
-            if stretch[k] < self.min_stretch:
+            k, stretch = _min_ratio(b.dist, b.d0)
+            if stretch < self.min_stretch:
                 raise InstabilityError(f"bond {k} ({int(b.i[k])}-{int(b.j[k])}) is compressed to "
-                                       f"{stretch[k]:.2f} of its length at step {sim.step_count}: "
+                                       f"{stretch:.2f} of its length at step {sim.step_count}: "
                                        f"{self._advice(sim)}")
+
+
+@njit(cache=True)
+def _scan_particles(x, v, lo, hi, ejected):
+    """One pass of the row check over the particles: (the first particle with a non-finite
+    position or velocity, or -1; whether a particle not yet ejected is outside [lo, hi] on some
+    axis). The array form it replaces: ~isfinite(x).all(1) | ~isfinite(v).all(1), and
+    ((x < lo) | (x > hi)).any(1) & ~ejected."""
+    outside = False
+    for i in range(x.shape[0]):
+        for c in range(3):
+            if not (np.isfinite(x[i, c]) and np.isfinite(v[i, c])):
+                return i, outside
+        if not outside and not ejected[i]:
+            for c in range(3):
+                if x[i, c] < lo[c] or x[i, c] > hi[c]:
+                    outside = True
+    return -1, outside
+
+
+@njit(cache=True)
+def _min_ratio(a, b):
+    """(k, a[k] / b[k]) for the smallest ratio (the first of equal ones, or the first NaN), as
+    np.argmin(a / b)."""
+    k = 0
+    m = a[0] / b[0]
+    if m != m:
+        return 0, m
+    for i in range(1, a.shape[0]):
+        q = a[i] / b[i]
+        if q != q:
+            return i, q
+        if q < m:
+            m = q
+            k = i
+    return k, m
