@@ -18,16 +18,10 @@ from numba import njit, prange
 NCHUNK = 64
 
 
-def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
-    """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats.
-
-    Branch-free form: every list entry computes its force factor g and adds g (dx, dy, dz), with
-    g = 0 for a pair that does not overlap (its 0 * dx adds nothing: a sum that starts at +0.0 is
-    never -0.0, so adding +-0.0 leaves it bit for bit as it is). The result is that of the branchy
-    form (_pair_forces_one) bit for bit, ~1.5x faster (no mispredicted branches). A particle with a
-    coincident neighbour (d <= 1e-12 s) is marked (n_cont = -1) and redone by _pair_forces_one."""
-    n = x.shape[0]
-    for i in prange(n):
+@njit(cache=True)
+def _pair_rows(lo, hi, x, r, start, nbr, f, ov_max, ov_sum, n_cont):
+    """The pair sums of particles lo..hi-1 (see _pair_forces), a plain serial loop."""
+    for i in range(lo, hi):
         fx = 0.0
         fy = 0.0
         fz = 0.0
@@ -68,6 +62,24 @@ def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
         ov_max[i] = om
         ov_sum[i] = osum
         n_cont[i] = -1 if coinc else nc
+
+
+def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
+    """f[i] = sum over overlapping neighbours of (delta/min r) n; per-particle overlap stats.
+
+    Branch-free form: every list entry computes its force factor g and adds g (dx, dy, dz), with
+    g = 0 for a pair that does not overlap (its 0 * dx adds nothing: a sum that starts at +0.0 is
+    never -0.0, so adding +-0.0 leaves it bit for bit as it is). The result is that of the branchy
+    form (_pair_forces_one) bit for bit, ~1.5x faster (no mispredicted branches). A particle with a
+    coincident neighbour (d <= 1e-12 s) is marked (n_cont = -1) and redone by _pair_forces_one.
+
+    The parallel build runs NCHUNK blocks of particles, each a call of the serial _pair_rows: the
+    code numba generates for a prange body was 1.5x slower per thread than the same loop compiled
+    serially (161k state: 17.2 against 11.3 ms on one thread; in blocks 5.6 ms on two)."""
+    n = x.shape[0]
+    step = (n + NCHUNK - 1) // NCHUNK
+    for c in prange(NCHUNK):
+        _pair_rows(c * step, min(n, (c + 1) * step), x, r, start, nbr, f, ov_max, ov_sum, n_cont)
     for i in prange(n):
         if n_cont[i] < 0:
             fx, fy, fz, om, osum, nc = _pair_forces_one(i, x, r, start, nbr)
@@ -159,13 +171,10 @@ def _fire_dots(v, f):
     return tp, tv, tf, tm
 
 
-def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
-    """One FIRE update. reset: v = 0 (after an uphill step); otherwise
-    v = (1 - mix) v + coef f with coef = mix |v| / |f|. Then v += dt f, x += dt v with the step
-    length capped at maxstep. Returns the largest squared displacement from x_ref."""
-    n = x.shape[0]
-    dm = np.zeros(n)
-    for i in prange(n):
+@njit(cache=True)
+def _move_rows(lo, hi, x, v, f, x_ref, dt, mix, coef, reset, maxstep, dm):
+    """The FIRE update of particles lo..hi-1 (see _fire_move), a plain serial loop."""
+    for i in range(lo, hi):
         vx = v[i, 0]
         vy = v[i, 1]
         vz = v[i, 2]
@@ -202,6 +211,19 @@ def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
         ey = x[i, 1] - x_ref[i, 1]
         ez = x[i, 2] - x_ref[i, 2]
         dm[i] = ex * ex + ey * ey + ez * ez
+
+
+def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
+    """One FIRE update. reset: v = 0 (after an uphill step); otherwise
+    v = (1 - mix) v + coef f with coef = mix |v| / |f|. Then v += dt f, x += dt v with the step
+    length capped at maxstep. Returns the largest squared displacement from x_ref. In NCHUNK
+    blocks of the serial _move_rows (as _pair_forces)."""
+    n = x.shape[0]
+    dm = np.zeros(n)
+    step = (n + NCHUNK - 1) // NCHUNK
+    for c in prange(NCHUNK):
+        _move_rows(c * step, min(n, (c + 1) * step), x, v, f, x_ref, dt, mix, coef, reset,
+                   maxstep, dm)
     return dm.max()
 
 
