@@ -125,20 +125,21 @@ class Monitor:
         if k >= 0:
             raise InstabilityError(f"particle {k} has a non-finite position or velocity at step "
                                    f"{sim.step_count}: {self._advice(sim)}")
-        out = (((p.x < self.lo) | (p.x > self.hi)).any(axis=1) & ~self.ejected if outside
-               else None)
+        k = -1
         if outside:  # new ones only: the ejected stay out, and need no bond count every row
+            out = ((p.x < self.lo) | (p.x > self.hi)).any(axis=1) & ~self.ejected
             b = sim.b
             ok = b.intact == 1
             bonded = (np.bincount(b.i[ok], minlength=p.n) + np.bincount(b.j[ok], minlength=p.n)) > 0
             self.ejected |= out & ~bonded
             self._any_ejected = bool(self.ejected.any())
             out &= bonded
+            if out.any():
+                k = int(np.flatnonzero(out)[0])
         if self._any_ejected:
             p.v[self.ejected] = 0.0
             p.w[self.ejected] = 0.0
-        if outside and out.any():
-            k = int(np.flatnonzero(out)[0])
+        if k >= 0:
             raise InstabilityError(f"particle {k} left the domain at step {sim.step_count} "
                                    f"(x = {p.x[k].tolist()} m): {self._advice(sim)}")
         ke = sim.kinetic_energy()

@@ -18,6 +18,15 @@ from numba import njit, prange
 NCHUNK = 64
 
 
+@njit(cache=True, inline="always")
+def _block(c, n):
+    """(lo, hi): the particles of block c of NCHUNK equal blocks of n (the fixed chunking of the
+    deterministic sums and of the parallel kernels' work)."""
+    step = (n + NCHUNK - 1) // NCHUNK
+    lo = c * step
+    return lo, min(n, lo + step)
+
+
 @njit(cache=True)
 def _pair_rows(lo, hi, x, r, start, nbr, f, ov_max, ov_sum, n_cont):
     """The pair sums of particles lo..hi-1 (see _pair_forces), a plain serial loop."""
@@ -77,9 +86,9 @@ def _pair_forces(x, r, start, nbr, f, ov_max, ov_sum, n_cont):
     code numba generates for a prange body was 1.5x slower per thread than the same loop compiled
     serially (161k state: 17.2 against 11.3 ms on one thread; in blocks 5.6 ms on two)."""
     n = x.shape[0]
-    step = (n + NCHUNK - 1) // NCHUNK
     for c in prange(NCHUNK):
-        _pair_rows(c * step, min(n, (c + 1) * step), x, r, start, nbr, f, ov_max, ov_sum, n_cont)
+        lo, hi = _block(c, n)
+        _pair_rows(lo, hi, x, r, start, nbr, f, ov_max, ov_sum, n_cont)
     for i in prange(n):
         if n_cont[i] < 0:
             fx, fy, fz, om, osum, nc = _pair_forces_one(i, x, r, start, nbr)
@@ -137,10 +146,8 @@ def _fire_dots(v, f):
     vv = np.zeros(NCHUNK)
     ff = np.zeros(NCHUNK)
     fm = np.zeros(NCHUNK)
-    step = (n + NCHUNK - 1) // NCHUNK
     for c in prange(NCHUNK):
-        a = c * step
-        b = min(n, a + step)
+        a, b = _block(c, n)
         sp = 0.0
         sv = 0.0
         sf = 0.0
@@ -220,10 +227,9 @@ def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
     blocks of the serial _move_rows (as _pair_forces)."""
     n = x.shape[0]
     dm = np.zeros(n)
-    step = (n + NCHUNK - 1) // NCHUNK
     for c in prange(NCHUNK):
-        _move_rows(c * step, min(n, (c + 1) * step), x, v, f, x_ref, dt, mix, coef, reset,
-                   maxstep, dm)
+        lo, hi = _block(c, n)
+        _move_rows(lo, hi, x, v, f, x_ref, dt, mix, coef, reset, maxstep, dm)
     return dm.max()
 
 
@@ -231,11 +237,11 @@ def _fire_move(x, v, f, x_ref, dt, mix, coef, reset, maxstep):
 def chunk_sum(a):
     """Deterministic sum (fixed chunking) of a 1-D array."""
     n = a.shape[0]
-    step = (n + NCHUNK - 1) // NCHUNK
     tot = 0.0
     for c in range(NCHUNK):
         s = 0.0
-        for i in range(c * step, min(n, (c + 1) * step)):
+        lo, hi = _block(c, n)
+        for i in range(lo, hi):
             s += a[i]
         tot += s
     return tot
