@@ -168,7 +168,7 @@ class OneStep:
             self._unclip(ft)
         gather(P, B, True)
         finish_stress(P, sim.max_magnitude)
-        symplectic_euler(P, dt, sim.local_damping, sim.gravity)
+        symplectic_euler(P, dt, sim.local_damping, sim.gravity, sim.explicit_damping)
         out = np.empty_like(s)
         n3 = 3 * self.n
         out[:n3] = (p.x - self.x0).ravel()

@@ -78,4 +78,4 @@ tm("cforces", lambda: sim.contacts.forces(P, sim.law, dt) if sim.contacts is not
 tm("walls", lambda: wall_forces(P, W, sim.law, dt))
 tm("reactions", lambda: w.reactions())
 tm("stress", lambda: finish_stress(P, sim.max_magnitude))
-tm("integrate", lambda: symplectic_euler(P, 0.0, sim.local_damping, sim.gravity))
+tm("integrate", lambda: symplectic_euler(P, 0.0, sim.local_damping, sim.gravity, sim.explicit_damping))

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from nldem.errors import ConfigError
@@ -455,6 +455,7 @@ def test_break_bonds_matches_the_reference_and_records(name, seed):
 
 @HYP
 @given(sym_tensors())
+@example(np.array([[0.0, 0.25, 0.25], [0.25, 0.0, 0.25], [0.25, 0.25, 0.0625]]))  # 3 steps: 0.101 m
 def test_newton_refined_bounds_stay_bounds_and_tighten(a):
     """refine_s1_s3 from the Gershgorin bounds: still hi ≥ s1 and lo ≤ s3 (nearly repeated and
     repeated eigenvalues included, 1e-150 .. 1e150), and tight for separated ones (entries in

@@ -99,18 +99,30 @@ def _free_vibration(nonlocal_on: bool, windows: int = 12):
 
 def test_undamped_vibration_energy_drift_local_law_conserves_non_local_law_grows():
     """Issue 14: the energy drift of an undamped many-sphere vibration, measured and bounded.
-    The local law conserves energy: the mean kinetic energy per two wave transits stays within
-    3% of its first window over 24 transits (measured 1.47%). With the non-local terms on it grows,
+    The local law conserves energy: the mean kinetic energy per two wave transits neither grows nor
+    decays over 24 transits (below). With the non-local terms on it grows,
     measured ×3.02 per two transits (geometric mean of windows 3–12, 9.8e-5 s each: an energy
     rate of 11,300/s, amplitude 5,600/s; issue 21: the law's flutter, of the order of the eigenvalue
     analysis' 11,000/s at 300 spheres in benchmarks/flutter_eigen.py); the band guards that
-    rate. The budget closes in both (bookkeeping, by construction)."""
+    rate. The budget closes in both (bookkeeping, by construction).
+
+    The local law's window means fluctuate about a constant: within 1.47% of the first window on
+    the Intel Xeon of issue 14, 3.9% on an AMD EPYC (session 10: another instruction set, another
+    rounding, another trajectory; env/env[0] from 0.961 to 1.002 there, drift −0.2% a window). So
+    the fluctuation is bounded at 6% and the drift, the least-squares slope of ln env per window,
+    at 1% a window (the non-local law's is ln 3.02 = 110%). The non-local law's growth differs
+    between the two machines as well: ×3.02 per window on the Xeon, ×1.55 on the EPYC (windows
+    3–12: 1.45, 1.43, 1.39, 1.33, 1.60, 1.45, 1.63, 1.69, 2.14, still speeding up; ×58 in all),
+    so the band is 1.3–5 and the last window at least 10× the first."""
     import numpy as np
 
     env, e = _free_vibration(False)
-    assert np.max(np.abs(env / env[0] - 1.0)) < 0.03
+    assert np.max(np.abs(env / env[0] - 1.0)) < 0.06
+    slope = np.polyfit(np.arange(len(env)), np.log(env), 1)[0]
+    assert abs(slope) < 0.01, slope
     assert abs(e["energy_residual"]) < 1e-12 * e["energy_kinetic"]
     env, e = _free_vibration(True)
     rate = np.exp(np.mean(np.diff(np.log(env[2:]))))
-    assert 2.5 < rate < 5.0, rate
+    assert 1.3 < rate < 5.0, rate
+    assert env[-1] > 10.0 * env[0]
     assert abs(e["energy_residual"]) < 1e-12 * e["energy_kinetic"]

@@ -105,7 +105,7 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
             clock[1] -= pw * dt
         # 8 stress, 9 integrate
         finish_stress(P, S.max_magnitude)
-        symplectic_euler(P, dt, S.alpha, S.gravity)
+        symplectic_euler(P, dt, S.alpha, S.gravity, S.a_lim)
         clock[0] += dt
     return nsteps, DONE
 

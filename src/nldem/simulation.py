@@ -31,7 +31,7 @@ import numpy as np
 from .assembly._kernels import finish_stress, gather
 from .bonds._kernels import damping_coefficients
 from .bonds.conservative import bonded_forces
-from .integrate._kernels import kinetic_energy, symplectic_euler
+from .integrate._kernels import A_LIM, kinetic_energy, symplectic_euler
 from .integrate.timestep import critical_time_step
 from .state import BondState, LoopSettings, ParticleState
 from .walls._kernels import wall_forces
@@ -108,6 +108,8 @@ class Simulation:
     particles, bonds: the state; walls: a :class:`WallSet`; law: the float table of
     :meth:`nldem.material.LawOptions.table`; dt: time step [s]; surface: a yield surface from
     :func:`nldem.failure.get_surface` or None (no failure); local_damping: Cundall α;
+    explicit_damping: the largest damping number Δt λ(D)/m kept explicit by the integrator
+    (:data:`nldem.integrate._kernels.A_LIM`);
     max_magnitude: symmetrise the tensor by the larger off-diagonal entry instead of the mean;
     contacts: a :class:`nldem.contacts.verlet.ContactSet` for unbonded pairs, or None.
 
@@ -117,7 +119,7 @@ class Simulation:
 
     def __init__(self, particles: ParticleState, bonds: BondState, walls: WallSet,
                  law: np.ndarray, dt: float, surface=None, local_damping: float = 0.0,
-                 max_magnitude: bool = False, contacts=None):
+                 max_magnitude: bool = False, contacts=None, explicit_damping: float = A_LIM):
         self.p = particles
         self.b = bonds
         self.walls = walls
@@ -125,6 +127,7 @@ class Simulation:
         self.dt = float(dt)
         self.surface = surface
         self.local_damping = float(local_damping)
+        self.explicit_damping = float(explicit_damping)
         self.max_magnitude = bool(max_magnitude)
         self.contacts = contacts
         self._flag = None  # work array of the Python break check
@@ -174,7 +177,8 @@ class Simulation:
             self.energy_initial = self.kinetic_energy()
         self.walls.move(self.dt)                                       # 1
         self.compute_forces()                                          # 2-8
-        symplectic_euler(self.p.kernel(), self.dt, self.local_damping, self.gravity)  # 9
+        symplectic_euler(self.p.kernel(), self.dt, self.local_damping, self.gravity,
+                         self.explicit_damping)  # 9
         self.step_count += 1
         self.time += self.dt
 
@@ -294,7 +298,8 @@ class Simulation:
             if self.contacts is not None:
                 cs.update(self.p)
             s0 = self.step_count
-            S = LoopSettings(dt=self.dt, alpha=self.local_damping, gravity=self.gravity,
+            S = LoopSettings(dt=self.dt, alpha=self.local_damping, a_lim=self.explicit_damping,
+                             gravity=self.gravity,
                              max_magnitude=self.max_magnitude, check=check,
                              convex=bool(surf.convex), has_contacts=self.contacts is not None,
                              half_skin_sq=(0.5 * cs.skin) ** 2, step0=s0, clock=clock,

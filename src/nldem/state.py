@@ -368,6 +368,7 @@ class WallArrays(ArrayState):
 LOOP_FIELDS = (
     ("dt", types.float64, "time step [s]"),
     ("alpha", types.float64, "Cundall local damping α"),
+    ("a_lim", types.float64, "largest damping number kept explicit (solver.explicit_damping_limit)"),
     ("gravity", types.float64[::1], "body acceleration [m/s²], [3]"),
     ("max_magnitude", types.boolean, "symmetrise σ by the larger off-diagonal entry"),
     ("check", types.boolean, "evaluate the yield surface (a surface that can break)"),

@@ -15,8 +15,14 @@ import numpy as np
 from numba import njit
 
 SLACK = 1e-10
-#: Newton steps on the characteristic polynomial in :func:`refine_s1_s3`
-NEWTON_STEPS = 3
+#: Newton steps on the characteristic polynomial in :func:`refine_s1_s3`. From the Gershgorin
+#: bounds of 196,877 random symmetric tensors whose eigenvalues are more than 0.1 m apart
+#: (m the largest |entry|), the refined bound was within 0.119 m of the outer eigenvalue after 3
+#: steps, 0.043 m after 4, 0.010 m after 5: 4 keeps the 0.1 m of
+#: tests/test_failure.py::test_newton_refined_bounds_stay_bounds_and_tighten (3 did not: hypothesis
+#: found [[0, .25, .25], [.25, 0, .25], [.25, .25, .0625]], 0.101 m). A bound only decides which
+#: particles skip the eigenvalues, so the step count changes no result
+NEWTON_STEPS = 4
 _EPS = float(np.finfo(np.float64).eps)
 
 

@@ -3,8 +3,9 @@ optional Cundall local damping (DESIGN §1.12).
 
 Explicit damping forces F_d = −Σ_c C_c (v_i − v_j) limit the time step once a particle has many
 critically damped contacts: stability needs a = Δt λ(D_i)/m < 2, with D_i = Σ_c C_c the
-particle's damping matrix (gathered with the forces). Only the excess over a_lim = 1 is taken
-at the new time level, in the particle's own velocity:
+particle's damping matrix (gathered with the forces). Only the excess over a_lim (default
+:data:`A_LIM` = 0.5, ``solver.explicit_damping_limit``) is taken at the new time level, in the
+particle's own velocity:
 
     (m I + Δt θ D_i) v_i⁺ = m v_i + Δt (F_i + θ D_i v_i)  ⇔  v_i⁺ = v_i + Δt (m I + Δt θ D_i)⁻¹ F_i
 
@@ -25,7 +26,14 @@ from numba import njit, prange
 
 from .._vec import FASTMATH
 
-A_LIM = 0.5  # largest explicit damping number Δt λ(D)/m kept explicit (stable below 2)
+#: default of the largest explicit damping number Δt λ(D)/m kept explicit (stable below 2), the
+#: config's ``solver.explicit_damping_limit``: a smaller value raises the stable step (one
+#: critically damped bond between free spheres is stable for Δt² k/m* ≤ 4 − 4 a_lim) and adds
+#: more inertia Δt θ D in accelerating motion. At 0.1 the 12,000-sphere UCS is stable to
+#: ~1.1 × min √(m*/k_n) instead of ~0.87, with the same mean peak, but the 1,000-sphere
+#: triaxial's lateral stress strays 2.5% from p in the cracking bursts (1.8% at 0.5; issue 17
+#: asks 2%), so the default stays (benchmarks/RESULTS.md, "The explicit damping limit")
+A_LIM = 0.5
 
 
 @njit(cache=True, inline="always")
@@ -48,13 +56,13 @@ def _solve_sym(a, dxx, dyy, dzz, dxy, dyz, dxz, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
-def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz):
-    """θ = max(0, 1 − A_LIM m / (Δt g)), g = Gershgorin bound of the damping matrix."""
+def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz, a_lim):
+    """θ = max(0, 1 − a_lim m / (Δt g)), g = Gershgorin bound of the damping matrix."""
     g = max(abs(dxx) + abs(dxy) + abs(dxz), abs(dyy) + abs(dxy) + abs(dyz),
             abs(dzz) + abs(dxz) + abs(dyz))
-    if dt * g <= A_LIM * mass:
+    if dt * g <= a_lim * mass:
         return 0.0
-    return 1.0 - A_LIM * mass / (dt * g)
+    return 1.0 - a_lim * mass / (dt * g)
 
 
 @njit(cache=True, inline="always")
@@ -70,9 +78,10 @@ def _trapezoid_work(last, i, g, vx, vy, vz, wx, wy, wz, dt):
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def symplectic_euler(P, dt, alpha, gravity):
+def symplectic_euler(P, dt, alpha, gravity, a_lim):
     """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
-    local damping, gravity: body acceleration [m/s²], [3].
+    local damping, gravity: body acceleration [m/s²], [3], a_lim: the largest damping number kept
+    explicit (:data:`A_LIM`, ``solver.explicit_damping_limit``).
 
     P.f_ext is added to the force; a particle with P.fixed = 1 moves at P.v_fixed without spin.
 
@@ -143,11 +152,11 @@ def symplectic_euler(P, dt, alpha, gravity):
             ty -= alpha * abs(ty) * math.copysign(1.0, w[i, 1]) if w[i, 1] != 0.0 else 0.0
             tz -= alpha * abs(tz) * math.copysign(1.0, w[i, 2]) if w[i, 2] != 0.0 else 0.0
         th = dt * _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
-                                     dmat[i, 3], dmat[i, 4], dmat[i, 5])
+                                     dmat[i, 3], dmat[i, 4], dmat[i, 5], a_lim)
         ax, ay, az = _solve_sym(m[i], th * dmat[i, 0], th * dmat[i, 1], th * dmat[i, 2],
                                 th * dmat[i, 3], th * dmat[i, 4], th * dmat[i, 5], fx, fy, fz)
         tr = dt * _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
-                                     rmat[i, 3], rmat[i, 4], rmat[i, 5])
+                                     rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
         bx, by, bz = _solve_sym(inertia[i], tr * rmat[i, 0], tr * rmat[i, 1], tr * rmat[i, 2],
                                 tr * rmat[i, 3], tr * rmat[i, 4], tr * rmat[i, 5], tx, ty, tz)
         # energy of the forces added here, over this step's displacement v Δt

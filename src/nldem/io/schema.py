@@ -307,9 +307,10 @@ SCHEMA: dict[str, Field] = {
     "stop.max_time":             F(float, 1.0, "s", min=0, min_exclusive=True, doc="stop at this simulated time"),
 
     "solver.time_step":          F(float, 0.0, "s", min=0, doc="time step; 0 = automatic"),
-    "solver.safety_factor":      F(float, 0.7, "-", min=0, max=1, min_exclusive=True, doc="fraction of the critical time step"),
+    "solver.safety_factor":      F(float, 0.7, "-", min=0, max=1, min_exclusive=True, doc="fraction of the critical time step min √(m*/k_n); 0.7 is ~0.8 of the measured stability limit at 2,000 and 12,000 spheres with the default solver.explicit_damping_limit (0.5); with that limit at 0.1, 0.85 is (benchmarks/stability_limit.py)"),
     "solver.unstable_retries":   F(int,   2, "-", min=0, doc="on an instability, start again with the time step × 0.7, at most this many times"),
     "solver.local_damping":      F(float, 0.0, "-", min=0, max=1, max_exclusive=True, doc="local (Cundall) damping"),
+    "solver.explicit_damping_limit": F(float, 0.5, "-", min=0, max=2, min_exclusive=True, doc="largest damping number Δt λ(D_i)/m_i of a particle that the integrator keeps explicit; the excess is taken implicitly in the particle's own velocity (docs/deviations.md §1.3). Smaller values raise the stable time step (12,000-sphere UCS: stable to ~1.1 × the critical estimate at 0.1, ~0.87 at 0.5) and add more inertia Δt θ D_i to accelerating motion. 0.1 with solver.safety_factor = 0.85 runs the 12,000-sphere UCS in 16% fewer steps to the same mean peak as the defaults (five runs each, 62.36 MPa; single runs scatter by 1%), but the 1,000-sphere triaxial's lateral stress strays up to 2.5% from p in the cracking bursts against 1.8% (benchmarks/RESULTS.md)"),
     "solver.threads":            F(int,   0, "-", min=0, doc="numba threads; 0 = all cores"),
     "solver.max_steps":          F(int,   0, "-", min=0, doc="step limit; 0 = unlimited"),
 

@@ -104,6 +104,7 @@ def build(cfg):
     contacts = ContactSet(p.n, b.i, b.j, skin=0.2 * float(np.mean(p.r)))
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
+                     explicit_damping=cfg["solver"]["explicit_damping_limit"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
     if opts.formulation == "conservative":  # its moduli from the bonds (nldem.bonds.conservative)
         from ..bonds.conservative import set_correction

@@ -1,0 +1,97 @@
+"""The integrator's explicit damping limit (``solver.explicit_damping_limit``, issue 19 item 2).
+
+One critically damped bond between two free equal spheres (mass m, reduced mass m* = m/2), moving
+along the bond only. With Ω = Δt √(k_n/m*) and the dashpot c = 2√(m* k_n) (e = 0), each sphere's
+damping number is a_p = Δt c / m = Ω, and the integrator takes θ = 1 − a_lim / a_p of it implicitly
+(in the sphere's own velocity). For the elongation q and its rate u the step is
+
+    (m* + ½ Δt θ c) (u⁺ − u) = −Δt (k_n q + c u),   q⁺ = q + Δt u⁺,
+
+i.e. with s = 1 / (1 + θ a_p) the amplification matrix on (q, Δt u)
+
+    A = [[1 − s Ω², 1 − 2 s Ω], [−s Ω², 1 − 2 s Ω]],
+
+stable while Ω² ≤ 4 (1 + θ a_p) − 4 a_p = 4 − 4 a_lim: Ω_max = √2 at a_lim = 0.5 (the default),
+√3.6 = 1.897 at a_lim = 0.1 (undamped: 2).
+"""
+import numpy as np
+import pytest
+
+from nldem.integrate._kernels import A_LIM
+from nldem.io.config import load_config
+from nldem.material import LawOptions, Material
+from nldem.scenarios.runner import build
+from nldem.testing import bond_pair
+
+MAT = Material()
+
+
+def _pair(omega, a_lim):
+    s = bond_pair(options=LawOptions(restitution=0.0), material=MAT)
+    k = s.b.kn[0]
+    mstar = 0.5 * s.p.m[0]
+    s.dt = omega * np.sqrt(mstar / k)
+    s.explicit_damping = a_lim
+    s.refresh_constants()
+    assert s.b.cbond[0, 0] == pytest.approx(2.0 * np.sqrt(mstar * k), rel=1e-12)  # γ = 1 at e = 0
+    return s, k, mstar
+
+
+def _amplification(omega, a_lim):
+    """The hand-derived step matrix on (q, Δt u) (module docstring)."""
+    a_p = omega
+    theta = max(0.0, 1.0 - a_lim / a_p)
+    s = 1.0 / (1.0 + theta * a_p)
+    return np.array([[1 - s * omega**2, 1 - 2 * s * omega], [-s * omega**2, 1 - 2 * s * omega]])
+
+
+def _predicted_radius(omega, a_lim):
+    return np.abs(np.linalg.eigvals(_amplification(omega, a_lim))).max()
+
+
+def _relative_velocity(omega, a_lim, steps):
+    """u = v_i − v_j along the bond after each of ``steps`` steps from q = 0, u = 2e-3 m/s
+    (read from the velocities: the elongation from the positions drowns in rounding once it has
+    decayed below ~1e-19 m)."""
+    s, _, _ = _pair(omega, a_lim)
+    s.p.v[0, 0], s.p.v[1, 0] = 1e-3, -1e-3  # a pure normal mode
+    u = []
+    for _ in range(steps):
+        s.run(1)
+        u.append(s.p.v[0, 0] - s.p.v[1, 0])
+    return np.array(u), s.dt
+
+
+def test_the_default_is_the_documented_constant():
+    cfg = load_config("ucs", ["specimen.count=300"])
+    assert cfg["solver"]["explicit_damping_limit"] == A_LIM == 0.5
+
+
+@pytest.mark.parametrize("omega, a_lim", [(1.2, 0.5), (1.6, 0.5), (1.6, 0.1), (1.85, 0.1)])
+def test_single_bond_follows_the_hand_computed_step(omega, a_lim):
+    u, dt = _relative_velocity(omega, a_lim, 40)
+    amp = _amplification(omega, a_lim)
+    state = np.array([0.0, dt * 2e-3])
+    expect = []
+    for _ in range(40):
+        state = amp @ state
+        expect.append(state[1] / dt)
+    np.testing.assert_allclose(u, expect, rtol=0, atol=1e-7 * np.abs(expect).max())
+
+
+def test_a_smaller_limit_makes_the_same_time_step_stable():
+    # Ω = 1.6: above √2 (a_lim = 0.5), below √3.6 (a_lim = 0.1)
+    assert _predicted_radius(1.6, 0.5) > 1.0 > _predicted_radius(1.6, 0.1)
+    assert _predicted_radius(np.sqrt(2.0) - 1e-3, 0.5) < 1.0 < _predicted_radius(np.sqrt(2.0) + 1e-3, 0.5)
+    u_default, _ = _relative_velocity(1.6, 0.5, 200)
+    u_small, _ = _relative_velocity(1.6, 0.1, 200)
+    assert abs(u_default[-1]) > 100 * 2e-3
+    assert abs(u_small[-1]) < 1e-3 * 2e-3
+
+
+def test_the_config_key_reaches_the_integrator():
+    _, sim, _ = build(load_config("ucs", ["specimen.count=300",
+                                         "solver.explicit_damping_limit=0.1"]))
+    assert sim.explicit_damping == 0.1
+    with pytest.raises(Exception, match="explicit_damping_limit"):
+        load_config("ucs", ["solver.explicit_damping_limit=0"])
