@@ -16,6 +16,13 @@ It also prints, after 20 steps at the scenario's own time step, the particles' d
 a = Δt g/m (g the Gershgorin bound of the damping matrix D_i, as in the integrator) and the inertia
 the implicit part adds to accelerating motion, Δt θ g/m with θ = max(0, 1 − a_lim/a), for the
 explicit damping limits a_lim of ``--limits``.
+
+    python benchmarks/stability_limit.py --chain     # the 1-D model only (numpy, seconds)
+
+``--chain`` prints instead the limit of the same scheme on a 1-D chain of 40 equal spheres joined
+by springs k and critical dampers c = 2√(m* k) (m* = m/2), with a spring and a damper to a wall
+at each end: the largest Ω = Δt/√(m*/k) whose step matrix has spectral radius ≤ 1, by bisection,
+for a_lim = 2, 1, 0.5, 0.25, 0.1, 0.01 and undamped.
 """
 from __future__ import annotations
 
@@ -53,6 +60,43 @@ def measure(scenario: str, count: int, steps: int, factors, extra=()) -> list[di
     return rows
 
 
+def chain_limit(a_lim: float, n: int = 40, gamma: float = 1.0) -> float:
+    """Largest Ω = Δt √(k/m*) for which the integrator's scheme on the 1-D chain (module
+    docstring) is stable: explicit springs, damping at the old velocity, and the part of each
+    sphere's damping number beyond a_lim implicit in its own velocity (θ of
+    nldem.integrate._kernels._implicit_fraction, with g = Σ|C_ij| the Gershgorin bound)."""
+    import numpy as np
+
+    m, k = 1.0, 1.0
+    mstar = m / 2.0
+    c = 2.0 * gamma * np.sqrt(mstar * k)
+    lap = np.zeros((n, n))
+    for e in range(n - 1):
+        lap[e, e] += 1.0
+        lap[e + 1, e + 1] += 1.0
+        lap[e, e + 1] -= 1.0
+        lap[e + 1, e] -= 1.0
+    lap[0, 0] += 1.0
+    lap[-1, -1] += 1.0
+    stiff, damp = k * lap, c * lap
+    g = np.abs(damp).sum(1)
+
+    def radius(omega):
+        dt = omega * np.sqrt(mstar / k)
+        theta = np.zeros(n) if gamma == 0 else np.where(dt * g <= a_lim * m, 0.0,
+                                                        1.0 - a_lim * m / (dt * g))
+        minv = np.diag(1.0 / (m + dt * theta * np.diag(damp)))
+        vx, vv = -dt * minv @ stiff, np.eye(n) - dt * minv @ damp
+        amp = np.block([[np.eye(n) + dt * vx, dt * vv], [vx, vv]])
+        return np.abs(np.linalg.eigvals(amp)).max()
+
+    lo, hi = 0.05, 3.0
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) <= 1.0 + 1e-9 else (lo, mid)
+    return lo
+
+
 def damping_numbers(scenario: str, count: int, limits, extra=()) -> dict:
     """Percentiles (5, 25, 50, 75, 95, 100) of a = Δt g/m and, per a_lim, of Δt θ g/m."""
     import numpy as np
@@ -84,7 +128,14 @@ def main(argv=None) -> None:
                     default=[0.85, 0.9, 0.95, 1.0, 1.05, 1.1, 1.2])
     ap.add_argument("--set", dest="extra", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--limits", type=float, nargs="+", default=[0.5, 0.1])
+    ap.add_argument("--chain", action="store_true", help="the 1-D chain model only")
     a = ap.parse_args(argv)
+    if a.chain:
+        print("1-D chain, 40 spheres, critical dampers: stable up to Omega = dt/sqrt(m*/k) =")
+        for lim in (2.0, 1.0, 0.5, 0.25, 0.1, 0.01):
+            print(f"  a_lim = {lim}: {chain_limit(lim):.3f}")
+        print(f"  undamped: {chain_limit(0.5, gamma=0.0):.3f}")
+        return
     nums = damping_numbers(a.scenario, a.count, a.limits, a.extra)
     print("percentiles 5, 25, 50, 75, 95, 100 at the scenario's time step:")
     print("  damping number a = dt g/m:", " ".join(f"{v:.3f}" for v in nums["a"]))
