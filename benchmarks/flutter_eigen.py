@@ -52,7 +52,7 @@ import numpy as np
 
 from nldem.assembly._kernels import finish_stress, gather
 from nldem.bonds._kernels import bond_forces
-from nldem.integrate._kernels import symplectic_euler
+from nldem.integrate._kernels import neighbour_correction, symplectic_euler
 from nldem.bonds.conservative import bonded_forces, set_correction
 from nldem.material import CONSERVATIVE, GAMMA, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE, YOUNG
 from nldem.walls.plane import WallSet
@@ -168,7 +168,10 @@ class OneStep:
             self._unclip(ft)
         gather(P, B, True)
         finish_stress(P, sim.max_magnitude)
-        symplectic_euler(P, dt, sim.local_damping, sim.gravity, sim.explicit_damping)
+        neighbour_correction(P, B, sim._contact_set().kernel(), False, dt, sim.local_damping,
+                             sim.gravity, sim.explicit_damping, sim.damping_sweeps)
+        symplectic_euler(P, dt, sim.local_damping, sim.gravity, sim.explicit_damping,
+                         sim.damping_sweeps)
         out = np.empty_like(s)
         n3 = 3 * self.n
         out[:n3] = (p.x - self.x0).ravel()

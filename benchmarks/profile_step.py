@@ -19,7 +19,7 @@ from nldem.scenarios.runner import build
 from nldem.simulation import Simulation
 from nldem.bonds._kernels import bond_forces
 from nldem.assembly._kernels import gather, finish_stress
-from nldem.integrate._kernels import symplectic_euler
+from nldem.integrate._kernels import neighbour_correction, symplectic_euler
 from nldem.walls._kernels import wall_forces
 n = int(sys.argv[1]) if len(sys.argv) > 1 else 12000
 stage = sys.argv[2] if len(sys.argv) > 2 else "elastic"
@@ -78,4 +78,8 @@ tm("cforces", lambda: sim.contacts.forces(P, sim.law, dt) if sim.contacts is not
 tm("walls", lambda: wall_forces(P, W, sim.law, dt))
 tm("reactions", lambda: w.reactions())
 tm("stress", lambda: finish_stress(P, sim.max_magnitude))
-tm("integrate", lambda: symplectic_euler(P, 0.0, sim.local_damping, sim.gravity, sim.explicit_damping))
+tm("damping sweep", lambda: neighbour_correction(P, B, sim._contact_set().kernel(), False, dt,
+                                                 sim.local_damping, sim.gravity,
+                                                 sim.explicit_damping, sim.damping_sweeps))
+tm("integrate", lambda: symplectic_euler(P, 0.0, sim.local_damping, sim.gravity, sim.explicit_damping,
+                                         sim.damping_sweeps))

@@ -25,18 +25,21 @@ def _pair(overrides=()):
 def test_compiled_loop_matches_the_reference_loop(surface):
     fast, ref = _pair([f"failure.surface={surface}"])
     nsteps = 0
-    # a few steps at a time, compared at 1e-12 (the loops differ only in how LLVM orders a few
-    # fast-math sums: an ulp here and there, which a fracturing specimen then amplifies)
+    # a few steps at a time, compared at 1e-10 (the loops differ only in how LLVM orders a few
+    # fast-math sums: an ulp here and there, which a fracturing specimen then amplifies; measured
+    # in session 11: 1e-16 per step, until a force term of one particle turns a 2e-16 difference
+    # of the velocities into 2.5e-11 of its force — at step 14 of this case since the default
+    # step is 0.85 — and the block ends at 2.5e-13 in v, 6.4e-12 in the torques)
     for block in range(6):
         fast.run(5, observer=lambda s: None, every=5)
         for _ in range(5):
             ref.step_reference()
         nsteps += 5
         for name in ("x", "v", "w", "f", "t", "sigma"):
-            assert _rel(getattr(fast.p, name), getattr(ref.p, name)) < 1e-12, (block, name)
+            assert _rel(getattr(fast.p, name), getattr(ref.p, name)) < 1e-10, (block, name)
         for name in ("force", "ft", "moment", "normal"):
-            assert _rel(getattr(fast.b, name), getattr(ref.b, name)) < 1e-12, (block, name)
-        np.testing.assert_allclose(fast.reactions, ref.reactions, rtol=1e-12, atol=1e-9)
+            assert _rel(getattr(fast.b, name), getattr(ref.b, name)) < 1e-10, (block, name)
+        np.testing.assert_allclose(fast.reactions, ref.reactions, rtol=1e-10, atol=1e-9)
         # resynchronise so that the next block starts from one state
         ref = copy.deepcopy(fast)
     assert fast.step_count == nsteps and fast.time == pytest.approx(ref.time, rel=1e-15)

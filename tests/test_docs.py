@@ -59,7 +59,7 @@ def test_nldem_keys_lists_every_key_with_unit_and_the_scenarios_default(capsys):
     lines = _keys_lines(capsys, "ucs")
     assert set(SCHEMA) <= set(lines)
     cells = re.split(r"\s{2,}", lines["solver.safety_factor"])
-    assert cells[:5] == ["solver.safety_factor", "float", "-", "0.7", "(0, 1]"]
+    assert cells[:5] == ["solver.safety_factor", "float", "-", "0.85", "(0, 1]"]
     assert cells[5].startswith("fraction of the critical time step")
     assert re.split(r"\s{2,}", lines["loading.velocity"])[2:4] == ["m/s", "0.05"]
     assert re.split(r"\s{2,}", lines["material.young_modulus"])[2:4] == ["Pa", "4e10"]
@@ -91,8 +91,11 @@ SCENARIOS = ("elastic", "ucs", "bts", "shear", "hydrostatic", "triaxial", "tensi
 FAST = ["output.vtk_frames=2", "output.progress=false", "output.plot=false"]
 # tiny runs to failure (as tests/test_scenarios.py; shear needs 3,000 spheres for its core and
 # ring), about 3 s in all; the ucs run has too little damping on purpose, for the 'warnings' key
+# (and so the step of the undamped limit: at 300 spheres and e = 0.8 0.8 × min √(m*/k_n) runs,
+# 0.85 goes unstable at step 50, benchmarks/RESULTS.md session 11)
 TINY = {"elastic": ["specimen.count=300"],
-        "ucs": ["specimen.count=300", "loading.velocity=0.5", "contact.restitution=0.8"],
+        "ucs": ["specimen.count=300", "loading.velocity=0.5", "contact.restitution=0.8",
+                "solver.safety_factor=0.7"],
         "bts": ["specimen.count=300", "loading.velocity=0.5"],
         "shear": ["specimen.count=3000", "loading.velocity=0.4"],
         "hydrostatic": ["specimen.count=300", "loading.hold=5"],

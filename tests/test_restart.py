@@ -245,7 +245,8 @@ def test_resumed_history_is_byte_identical_from_an_older_periodic_checkpoint(tmp
     import nldem.checkpoint as ck
 
     full, full_csv = full_ucs
-    keep, stop = _stop_step(full["steps"]) // 2, _stop_step(full["steps"])
+    stop = _stop_step(full["steps"])
+    keep = 10 * (stop // 20)  # on a history row, where a periodic checkpoint is written
     out = tmp_path / "killed"
     save = ck.save_checkpoint
 

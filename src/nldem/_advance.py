@@ -24,7 +24,7 @@ from .bonds.conservative import correction_forces, correction_strain
 from .contacts._kernels import contact_forces, max_displacement_sq
 from .failure._kernels import break_bonds, particle_yield
 from .failure.surface import BOUND_TYPE, FN_TYPE
-from .integrate._kernels import symplectic_euler
+from .integrate._kernels import neighbour_correction, symplectic_euler
 from .material import CONSERVATIVE, SOFTENING
 from .state import LOOP_TYPE, BondState, ContactArrays, ParticleState, WallArrays
 from .walls._kernels import wall_forces, wall_reactions_into
@@ -103,9 +103,11 @@ def _advance(nsteps, P, B, C, W, law, S, params, fn, bound):
                 for c in range(3):
                     pw += 0.5 * (reac_old[q, c] + reac[q, c]) * wv[q, c]
             clock[1] -= pw * dt
-        # 8 stress, 9 integrate
+        # 8 stress, 9 integrate (the damping's neighbour correction first)
         finish_stress(P, S.max_magnitude)
-        symplectic_euler(P, dt, S.alpha, S.gravity, S.a_lim)
+        neighbour_correction(P, B, C, S.has_contacts and nc > 0, dt, S.alpha, S.gravity,
+                             S.a_lim, S.sweeps)
+        symplectic_euler(P, dt, S.alpha, S.gravity, S.a_lim, S.sweeps)
         clock[0] += dt
     return nsteps, DONE
 

@@ -31,7 +31,8 @@ import numpy as np
 from .assembly._kernels import finish_stress, gather
 from .bonds._kernels import damping_coefficients
 from .bonds.conservative import bonded_forces
-from .integrate._kernels import A_LIM, kinetic_energy, symplectic_euler
+from .integrate._kernels import (A_LIM, DAMPING_SWEEPS, kinetic_energy,
+                                 neighbour_correction, symplectic_euler)
 from .integrate.timestep import critical_time_step
 from .state import BondState, LoopSettings, ParticleState
 from .walls._kernels import wall_forces
@@ -109,7 +110,9 @@ class Simulation:
     :meth:`nldem.material.LawOptions.table`; dt: time step [s]; surface: a yield surface from
     :func:`nldem.failure.get_surface` or None (no failure); local_damping: Cundall α;
     explicit_damping: the largest damping number Δt λ(D)/m kept explicit by the integrator
-    (:data:`nldem.integrate._kernels.A_LIM`);
+    (:data:`nldem.integrate._kernels.A_LIM`); damping_sweeps: Jacobi sweeps of the implicit
+    damping's neighbour correction (:data:`nldem.integrate._kernels.DAMPING_SWEEPS`; 0: own
+    velocity only);
     max_magnitude: symmetrise the tensor by the larger off-diagonal entry instead of the mean;
     contacts: a :class:`nldem.contacts.verlet.ContactSet` for unbonded pairs, or None.
 
@@ -119,7 +122,8 @@ class Simulation:
 
     def __init__(self, particles: ParticleState, bonds: BondState, walls: WallSet,
                  law: np.ndarray, dt: float, surface=None, local_damping: float = 0.0,
-                 max_magnitude: bool = False, contacts=None, explicit_damping: float = A_LIM):
+                 max_magnitude: bool = False, contacts=None, explicit_damping: float = A_LIM,
+                 damping_sweeps: int = DAMPING_SWEEPS):
         self.p = particles
         self.b = bonds
         self.walls = walls
@@ -128,6 +132,7 @@ class Simulation:
         self.surface = surface
         self.local_damping = float(local_damping)
         self.explicit_damping = float(explicit_damping)
+        self.damping_sweeps = int(damping_sweeps)
         self.max_magnitude = bool(max_magnitude)
         self.contacts = contacts
         self._flag = None  # work array of the Python break check
@@ -177,8 +182,14 @@ class Simulation:
             self.energy_initial = self.kinetic_energy()
         self.walls.move(self.dt)                                       # 1
         self.compute_forces()                                          # 2-8
-        symplectic_euler(self.p.kernel(), self.dt, self.local_damping, self.gravity,
-                         self.explicit_damping)  # 9
+        P = self.p.kernel()                                            # 9
+        cs = self._contact_set()
+        neighbour_correction(P, self.b.kernel(), cs.kernel(),
+                             self.contacts is not None and len(cs.i) > 0, self.dt,
+                             self.local_damping, self.gravity, self.explicit_damping,
+                             self.damping_sweeps)
+        symplectic_euler(P, self.dt, self.local_damping, self.gravity, self.explicit_damping,
+                         self.damping_sweeps)
         self.step_count += 1
         self.time += self.dt
 
@@ -299,6 +310,7 @@ class Simulation:
                 cs.update(self.p)
             s0 = self.step_count
             S = LoopSettings(dt=self.dt, alpha=self.local_damping, a_lim=self.explicit_damping,
+                             sweeps=self.damping_sweeps,
                              gravity=self.gravity,
                              max_magnitude=self.max_magnitude, check=check,
                              convex=bool(surf.convex), has_contacts=self.contacts is not None,

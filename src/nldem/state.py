@@ -191,6 +191,12 @@ class ParticleState(ArrayState):
         Field("dmat", F8, (6,), "translational damping matrix Σ c (xx yy zz xy yz xz) [N s/m]",
               checkpoint=False),
         Field("rmat", F8, (6,), "rotational damping matrix [N m s]", checkpoint=False),
+        Field("theta", F8, (), "implicit fraction θ of the translational damping of the step "
+              "(nldem.integrate, the neighbour correction)", checkpoint=False),
+        Field("dv0", F8, (3,), "Jacobi estimate of the step's velocity increment [m/s] "
+              "(the neighbour correction)", checkpoint=False),
+        Field("dsum", F8, (3,), "Σ_c C_c Δv_q over the particle's interactions [N] (the "
+              "neighbour correction)", checkpoint=False),
         Field("fp", F8, (), "bound on f(σ_p) of the break check's convexity skip [Pa]",
               checkpoint=False),
         Field("sp", F8, (), "max |σ_p entry|, scale of the skip's rounding slack [Pa]",
@@ -369,6 +375,7 @@ LOOP_FIELDS = (
     ("dt", types.float64, "time step [s]"),
     ("alpha", types.float64, "Cundall local damping α"),
     ("a_lim", types.float64, "largest damping number kept explicit (solver.explicit_damping_limit)"),
+    ("sweeps", types.int64, "Jacobi sweeps of the damping's neighbour correction (solver.damping_sweeps)"),
     ("gravity", types.float64[::1], "body acceleration [m/s²], [3]"),
     ("max_magnitude", types.boolean, "symmetrise σ by the larger off-diagonal entry"),
     ("check", types.boolean, "evaluate the yield surface (a surface that can break)"),

@@ -4,18 +4,30 @@ optional Cundall local damping (DESIGN §1.12).
 Explicit damping forces F_d = −Σ_c C_c (v_i − v_j) limit the time step once a particle has many
 critically damped contacts: stability needs a = Δt λ(D_i)/m < 2, with D_i = Σ_c C_c the
 particle's damping matrix (gathered with the forces). Only the excess over a_lim (default
-:data:`A_LIM` = 0.5, ``solver.explicit_damping_limit``) is taken at the new time level, in the
-particle's own velocity:
+:data:`A_LIM` = 0.1, ``solver.explicit_damping_limit``) is taken at the new time level:
 
-    (m I + Δt θ D_i) v_i⁺ = m v_i + Δt (F_i + θ D_i v_i)  ⇔  v_i⁺ = v_i + Δt (m I + Δt θ D_i)⁻¹ F_i
+    m Δv_i + Δt θ_i Σ_c C_c (Δv_i − Δv_j) = Δt F_i,   Δv = v⁺ − v,
 
-with θ = max(0, 1 − a_lim m / (Δt g_i)), g_i ≥ λ_max(D_i) a Gershgorin bound, and F_i the total
-force (elastic + damping at the old velocity + gravity m g). The explicit remainder has a ≤ a_lim,
-and the implicit part is unconditionally stable (one damper: the relative velocity is multiplied
-by (1 − a)/(1 + a)). With a small enough time step θ = 0 and the scheme is plain symplectic
-Euler; otherwise the implicit part adds Δt θ D to the inertia of accelerating rigid motion (a
-mass-scaling effect, harmless in quasi-static tests). Statics are unchanged. Rotations likewise
-with I_i and the rotational damping matrix. Then x ← x + Δt v⁺.
+with θ_i = max(0, 1 − a_lim m / (Δt g_i)), g_i ≥ λ_max(D_i) a Gershgorin bound, and F_i the total
+force (elastic + damping at the old velocity + gravity m g + f_ext, after local damping). The
+explicit remainder has a ≤ a_lim, and the implicit part is unconditionally stable (one damper: the
+relative velocity is multiplied by (1 − a)/(1 + a)). The system is solved approximately, by
+Jacobi iteration from the particle's own block (m I + Δt θ_i D_i):
+
+    Δv⁰_i = Δt (m I + Δt θ_i D_i)⁻¹ F_i                                   (predictor)
+    Δv_i  = Δt (m I + Δt θ_i D_i)⁻¹ (F_i + θ_i Σ_c C_c Δv⁰_j)              (one sweep)
+
+with :data:`DAMPING_SWEEPS` = 1 sweep (``solver.damping_sweeps``; a fixed particle's Δv⁰ is its
+prescribed increment). The predictor alone (0 sweeps, the scheme before issue 19) treats the
+neighbours as at rest and so adds Δt θ D_i to the inertia of any accelerating motion, rigid
+motion included (a mass scaling: ~2.3 m to the median particle of the 12,000-sphere UCS at the
+default step); the sweep takes the neighbours' increments into account and leaves
+m (1/(1 − ρ²) − 1), ρ = Δt θ λ/(m + Δt θ λ) (~1 m there), and makes the fastest modes heavier
+still (a single bond's normal mode is stable at any step). More sweeps converge towards the exact solve only
+where the blocks are diagonally dominant; with anisotropic D_i they are not always, and 2 or 3
+sweeps measured less stable than 1 (benchmarks/RESULTS.md, session 11). Statics are unchanged.
+Rotations: the implicit part is in the particle's own spin only, with I_i and the rotational
+damping matrix. Then x ← x + Δt v⁺.
 Local damping: F ← F − α |F| sgn v, component-wise, before the solve.
 """
 from __future__ import annotations
@@ -28,12 +40,15 @@ from .._vec import FASTMATH
 
 #: default of the largest explicit damping number Δt λ(D)/m kept explicit (stable below 2), the
 #: config's ``solver.explicit_damping_limit``: a smaller value raises the stable step (one
-#: critically damped bond between free spheres is stable for Δt² k/m* ≤ 4 − 4 a_lim) and adds
-#: more inertia Δt θ D in accelerating motion. At 0.1 the 12,000-sphere UCS is stable to
-#: ~1.1 × min √(m*/k_n) instead of ~0.87, with the same mean peak, but the 1,000-sphere
-#: triaxial's lateral stress strays 2.5% from p in the cracking bursts (1.8% at 0.5; issue 17
-#: asks 2%), so the default stays (benchmarks/RESULTS.md, "The explicit damping limit")
-A_LIM = 0.5
+#: critically damped bond between free spheres is stable for Δt² k/m* ≤ 4 − 4 a_lim without
+#: the sweep) and takes more of the damping implicitly. At 0.1 the 12,000-sphere UCS is stable
+#: to ~1.1 × min √(m*/k_n) instead of ~0.87 at 0.5 (benchmarks/RESULTS.md, "The explicit
+#: damping limit" and session 11)
+A_LIM = 0.1
+
+#: default number of Jacobi sweeps of the neighbour correction (``solver.damping_sweeps``;
+#: module docstring): 0 takes the implicit part in the particle's own velocity only
+DAMPING_SWEEPS = 1
 
 
 @njit(cache=True, inline="always")
@@ -77,11 +92,163 @@ def _trapezoid_work(last, i, g, vx, vy, vz, wx, wy, wz, dt):
     return work
 
 
+@njit(cache=True, inline="always")
+def _applied_force(f, t, m, f_ext, i, gravity):
+    """Force [N] and torque [N m] on particle i before local damping: the gathered interaction
+    force + m g + f_ext, and the gathered torque."""
+    return (f[i, 0] + m[i] * gravity[0] + f_ext[i, 0], f[i, 1] + m[i] * gravity[1] + f_ext[i, 1],
+            f[i, 2] + m[i] * gravity[2] + f_ext[i, 2], t[i, 0], t[i, 1], t[i, 2])
+
+
+@njit(cache=True, inline="always")
+def _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz):
+    """Cundall local damping: each component g ← g − α |g| sgn(velocity component)."""
+    fx -= alpha * abs(fx) * math.copysign(1.0, v[i, 0]) if v[i, 0] != 0.0 else 0.0
+    fy -= alpha * abs(fy) * math.copysign(1.0, v[i, 1]) if v[i, 1] != 0.0 else 0.0
+    fz -= alpha * abs(fz) * math.copysign(1.0, v[i, 2]) if v[i, 2] != 0.0 else 0.0
+    tx -= alpha * abs(tx) * math.copysign(1.0, w[i, 0]) if w[i, 0] != 0.0 else 0.0
+    ty -= alpha * abs(ty) * math.copysign(1.0, w[i, 1]) if w[i, 1] != 0.0 else 0.0
+    tz -= alpha * abs(tz) * math.copysign(1.0, w[i, 2]) if w[i, 2] != 0.0 else 0.0
+    return fx, fy, fz, tx, ty, tz
+
+
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def symplectic_euler(P, dt, alpha, gravity, a_lim):
+def predict_increment(P, dt, alpha, gravity, a_lim):
+    """The Jacobi predictor of the neighbour correction (module docstring): per particle i,
+    θ_i into P.theta and Δv⁰_i = Δt (m I + Δt θ_i D_i)⁻¹ F_i [m/s] into P.dv0 (for a fixed
+    particle θ = 0 and Δv⁰ = v_fixed − v, its prescribed increment); P.dsum zeroed for
+    :func:`neighbour_sweep`. Arguments as :func:`symplectic_euler`."""
+    v = P.v
+    w = P.w
+    m = P.m
+    dmat = P.dmat
+    fixed = P.fixed
+    v_fixed = P.v_fixed
+    theta = P.theta
+    dv0 = P.dv0
+    dsum = P.dsum
+    f = P.f
+    t = P.t
+    f_ext = P.f_ext
+    for i in prange(v.shape[0]):
+        for c in range(3):
+            dsum[i, c] = 0.0
+        if fixed[i] != 0:
+            theta[i] = 0.0
+            for c in range(3):
+                dv0[i, c] = v_fixed[i, c] - v[i, c]
+            continue
+        fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
+        if alpha != 0.0:
+            fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
+        th = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2], dmat[i, 3],
+                                dmat[i, 4], dmat[i, 5], a_lim)
+        theta[i] = th
+        h = dt * th
+        ax, ay, az = _solve_sym(m[i], h * dmat[i, 0], h * dmat[i, 1], h * dmat[i, 2],
+                                h * dmat[i, 3], h * dmat[i, 4], h * dmat[i, 5], fx, fy, fz)
+        dv0[i, 0] = ax * dt
+        dv0[i, 1] = ay * dt
+        dv0[i, 2] = az * dt
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def neighbour_sweep(P, K):
+    """P.dsum[p] += Σ_c C_c Δv⁰_q over p's interactions c = (p, q) in K (a bond or contact
+    kernel view: i, j, cdamp, normal, ptr, ent), with C_c = c_t I + (c_n − c_t) n⊗n [N s/m]
+    and Δv⁰ = P.dv0: the off-diagonal part of the damping system [N]. Particles with θ = 0
+    are skipped (their correction is zero). Race-free: one prange iteration writes row p."""
+    theta = P.theta
+    dv0 = P.dv0
+    dsum = P.dsum
+    ptr = K.ptr
+    ent = K.ent
+    bi = K.i
+    bj = K.j
+    cdamp = K.cdamp
+    normal = K.normal
+    for p in prange(ptr.shape[0] - 1):
+        if theta[p] == 0.0:
+            continue
+        sx = 0.0
+        sy = 0.0
+        sz = 0.0
+        for k in range(ptr[p], ptr[p + 1]):
+            b = ent[k]
+            q = bj[b] if bi[b] == p else bi[b]
+            cn = cdamp[b, 0]
+            ct = cdamp[b, 1]
+            ux = dv0[q, 0]
+            uy = dv0[q, 1]
+            uz = dv0[q, 2]
+            nx = normal[b, 0]
+            ny = normal[b, 1]
+            nz = normal[b, 2]
+            dn = (cn - ct) * (nx * ux + ny * uy + nz * uz)
+            sx += ct * ux + dn * nx
+            sy += ct * uy + dn * ny
+            sz += ct * uz + dn * nz
+        dsum[p, 0] += sx
+        dsum[p, 1] += sy
+        dsum[p, 2] += sz
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def refine_increment(P, dt, alpha, gravity):
+    """One more Jacobi iteration: Δv⁰_i ← Δt (m I + Δt θ_i D_i)⁻¹ (F_i + θ_i P.dsum_i) for the
+    particles with θ_i > 0, then P.dsum zeroed for the next :func:`neighbour_sweep`."""
+    v = P.v
+    w = P.w
+    m = P.m
+    dmat = P.dmat
+    theta = P.theta
+    dv0 = P.dv0
+    dsum = P.dsum
+    f = P.f
+    t = P.t
+    f_ext = P.f_ext
+    for i in prange(v.shape[0]):
+        th = theta[i]
+        if th != 0.0:
+            fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
+            if alpha != 0.0:
+                fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
+            h = dt * th
+            ax, ay, az = _solve_sym(m[i], h * dmat[i, 0], h * dmat[i, 1], h * dmat[i, 2],
+                                    h * dmat[i, 3], h * dmat[i, 4], h * dmat[i, 5],
+                                    fx + th * dsum[i, 0], fy + th * dsum[i, 1],
+                                    fz + th * dsum[i, 2])
+            dv0[i, 0] = ax * dt
+            dv0[i, 1] = ay * dt
+            dv0[i, 2] = az * dt
+        for c in range(3):
+            dsum[i, c] = 0.0
+
+
+@njit(cache=True)
+def neighbour_correction(P, B, C, contacts, dt, alpha, gravity, a_lim, sweeps):
+    """Before :func:`symplectic_euler` with the same ``sweeps``: the predictor and ``sweeps``
+    Jacobi sweeps over the bonds B and, when ``contacts``, the unbonded contacts C (module
+    docstring). Nothing for sweeps = 0."""
+    if sweeps <= 0:
+        return
+    predict_increment(P, dt, alpha, gravity, a_lim)
+    for s in range(sweeps):
+        if s > 0:
+            refine_increment(P, dt, alpha, gravity)
+        neighbour_sweep(P, B)
+        if contacts:
+            neighbour_sweep(P, C)
+
+
+@njit(parallel=True, cache=True, fastmath=FASTMATH)
+def symplectic_euler(P, dt, alpha, gravity, a_lim, sweeps):
     """Advance P's velocities, spins and positions by one step dt [s] (module docstring); α:
     local damping, gravity: body acceleration [m/s²], [3], a_lim: the largest damping number kept
-    explicit (:data:`A_LIM`, ``solver.explicit_damping_limit``).
+    explicit (:data:`A_LIM`, ``solver.explicit_damping_limit``), sweeps: the number of Jacobi
+    sweeps of the neighbour correction done before (0: the particle's own velocity only; else
+    P.theta and P.dsum hold θ_i and Σ_c C_c Δv_q of the last sweep, and the solve's right side
+    gains θ_i P.dsum_i).
 
     P.f_ext is added to the force; a particle with P.fixed = 1 moves at P.v_fixed without spin.
 
@@ -110,6 +277,8 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim):
     f_ext_last = P.f_ext_last
     fixed = P.fixed
     v_fixed = P.v_fixed
+    theta = P.theta
+    dsum = P.dsum
     n = x.shape[0]
     for i in prange(n):
         # external force (a pressure on the skin): its work over the step, trapezoidal
@@ -118,12 +287,7 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim):
                                  + (f_ext_last[i, 2] + f_ext[i, 2]) * v[i, 2])
         for c in range(3):
             f_ext_last[i, c] = f_ext[i, c]
-        fx = f[i, 0] + m[i] * gravity[0] + f_ext[i, 0]
-        fy = f[i, 1] + m[i] * gravity[1] + f_ext[i, 1]
-        fz = f[i, 2] + m[i] * gravity[2] + f_ext[i, 2]
-        tx = t[i, 0]
-        ty = t[i, 1]
-        tz = t[i, 2]
+        fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
         if fixed[i] != 0:
             # clamped: it moves at v_fixed without spin; the force holding it there is
             # −(the force on it) + m (its acceleration), external, its work trapezoidal
@@ -145,16 +309,18 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim):
             continue
         f0x, f0y, f0z, t0x, t0y, t0z = fx, fy, fz, tx, ty, tz
         if alpha != 0.0:
-            fx -= alpha * abs(fx) * math.copysign(1.0, v[i, 0]) if v[i, 0] != 0.0 else 0.0
-            fy -= alpha * abs(fy) * math.copysign(1.0, v[i, 1]) if v[i, 1] != 0.0 else 0.0
-            fz -= alpha * abs(fz) * math.copysign(1.0, v[i, 2]) if v[i, 2] != 0.0 else 0.0
-            tx -= alpha * abs(tx) * math.copysign(1.0, w[i, 0]) if w[i, 0] != 0.0 else 0.0
-            ty -= alpha * abs(ty) * math.copysign(1.0, w[i, 1]) if w[i, 1] != 0.0 else 0.0
-            tz -= alpha * abs(tz) * math.copysign(1.0, w[i, 2]) if w[i, 2] != 0.0 else 0.0
-        th = dt * _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
-                                     dmat[i, 3], dmat[i, 4], dmat[i, 5], a_lim)
+            fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
+        if sweeps > 0:
+            th_i = theta[i]
+            cx, cy, cz = th_i * dsum[i, 0], th_i * dsum[i, 1], th_i * dsum[i, 2]
+        else:
+            th_i = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
+                                      dmat[i, 3], dmat[i, 4], dmat[i, 5], a_lim)
+            cx, cy, cz = 0.0, 0.0, 0.0
+        th = dt * th_i
         ax, ay, az = _solve_sym(m[i], th * dmat[i, 0], th * dmat[i, 1], th * dmat[i, 2],
-                                th * dmat[i, 3], th * dmat[i, 4], th * dmat[i, 5], fx, fy, fz)
+                                th * dmat[i, 3], th * dmat[i, 4], th * dmat[i, 5],
+                                fx + cx, fy + cy, fz + cz)
         tr = dt * _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
                                      rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
         bx, by, bz = _solve_sym(inertia[i], tr * rmat[i, 0], tr * rmat[i, 1], tr * rmat[i, 2],

@@ -105,6 +105,7 @@ def build(cfg):
     sim = Simulation(p, b, walls, opts.table(mat), dt, surface=surface,
                      local_damping=cfg["solver"]["local_damping"],
                      explicit_damping=cfg["solver"]["explicit_damping_limit"],
+                     damping_sweeps=cfg["solver"]["damping_sweeps"],
                      max_magnitude=opts.symmetrisation == "max_magnitude", contacts=contacts)
     if opts.formulation == "conservative":  # its moduli from the bonds (nldem.bonds.conservative)
         from ..bonds.conservative import set_correction
