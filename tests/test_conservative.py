@@ -193,7 +193,9 @@ SMALL = ["specimen.count=1000", "loading.hold=30", "output.vtk_frames=0", "outpu
     # undamped: no damping warning, no energy-creation stop; E is a snapshot of a specimen that
     # vibrates for ever (KE/work 7e-4 in the late hold): measured 38.75 GPa, 0.2071 (seed 1:
     # 40.11, 0.2033; 2,000 spheres in benchmarks/RESULTS.md "The conservative formulation")
-    (["contact.restitution=1.0"], 0.2, 0.04),
+    # (undamped, the step is limited by the undamped spectrum: 0.7, the value the docs give for
+    # little damping; the default 0.95 relies on the damping and goes unstable here)
+    (["contact.restitution=1.0", "solver.safety_factor=0.7"], 0.2, 0.04),
 ])
 def test_elastic_modulus_and_poisson_ratio_without_calibration(tmp_path, over, nu, tol):
     from nldem.scenarios.runner import run

@@ -59,7 +59,7 @@ def test_nldem_keys_lists_every_key_with_unit_and_the_scenarios_default(capsys):
     lines = _keys_lines(capsys, "ucs")
     assert set(SCHEMA) <= set(lines)
     cells = re.split(r"\s{2,}", lines["solver.safety_factor"])
-    assert cells[:5] == ["solver.safety_factor", "float", "-", "0.85", "(0, 1]"]
+    assert cells[:5] == ["solver.safety_factor", "float", "-", "0.95", "(0, 1]"]
     assert cells[5].startswith("fraction of the critical time step")
     assert re.split(r"\s{2,}", lines["loading.velocity"])[2:4] == ["m/s", "0.05"]
     assert re.split(r"\s{2,}", lines["material.young_modulus"])[2:4] == ["Pa", "4e10"]

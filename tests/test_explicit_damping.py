@@ -81,7 +81,7 @@ def test_the_defaults_are_the_documented_constants():
     cfg = load_config("ucs", ["specimen.count=300"])
     assert cfg["solver"]["explicit_damping_limit"] == A_LIM == 0.1
     assert cfg["solver"]["damping_sweeps"] == DAMPING_SWEEPS == 1
-    assert cfg["solver"]["safety_factor"] == 0.85
+    assert cfg["solver"]["safety_factor"] == 0.95
 
 
 @pytest.mark.parametrize("omega, a_lim, sweeps", [(1.2, 0.5, 0), (1.6, 0.5, 0), (1.6, 0.1, 0),

@@ -93,9 +93,12 @@ def test_compression_peaks_softens_and_breaks_bonds_mainly_in_tension(weak_and_s
     h = read_history(out / "weak" / "history.csv")
     k = int(np.argmax(h["stress"]))
     assert 0 < k < len(h["stress"]) - 1
-    # softened after the peak (stop: after_peak). Measured (session 11): the last row is at
-    # 0.75–0.82 of the peak over solver.safety_factor = 0.7–0.86, a scatter of single runs
-    assert h["stress"][-1] < 0.9 * h["stress"][k]
+    # softened after the peak (stop: after_peak, 1.2 × the peak strain): the load is down and
+    # the cracking goes on. Measured (session 11), a scatter of single runs: the last row at
+    # 0.75–0.90 of the peak over solver.safety_factor = 0.7–0.97 and both damping schemes,
+    # and 3.5–5.4 × the broken bonds of the peak row (S = 0.93–0.97)
+    assert h["stress"][-1] < 0.95 * h["stress"][k]
+    assert h["broken_bonds"][-1] > 2 * h["broken_bonds"][k]
     ev = np.load(out / "weak" / "break_events.npz")
     assert len(ev["bond"]) == weak["broken_bonds"]
     # Rankine breaks on the tensile principal stress of the bond tensor: every broken bond had

@@ -95,9 +95,11 @@ def test_too_large_time_step_stops_with_the_instability_message(tmp_path):
 
 
 def test_an_unstable_run_starts_again_with_a_smaller_time_step(tmp_path):
-    # safety 1.0 of the critical estimate is unstable (measured: the monitor stops it within
-    # ~150 steps); one restart at 0.7 completes
-    s = run("ucs", TINY_UCS + ["solver.safety_factor=1.0"], out_dir=tmp_path / "retry", quiet=True)
+    # with little damping (e = 0.5) the step is limited by the undamped spectrum: safety 1.0 of
+    # the critical estimate is unstable (measured: the monitor stops it within ~50 steps); one
+    # restart at 0.7 completes. (At e = 0, the default, 300 spheres run at 1.1.)
+    s = run("ucs", TINY_UCS + ["solver.safety_factor=1.0", "contact.restitution=0.5"],
+            out_dir=tmp_path / "retry", quiet=True)
     assert s["complete"] and len(s["restarts"]) == 1
     assert s["restarts"][0]["new"] == "solver.safety_factor=0.7"
     assert "unstable" in s["restarts"][0]["reason"] or "energy" in s["restarts"][0]["reason"]

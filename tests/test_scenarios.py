@@ -65,8 +65,12 @@ def test_ucs_apparent_modulus_agrees_with_the_elastic_scenario(ucs, tmp_path):
 # commit 7e04b6f (2026-12-15): BTS 1,500 spheres 5.93 MPa (6.36, 5.52: +7%, -7%); shear 3,000
 # spheres 182.9 kN (188.3, 191.8: +3%, +5%). Bands about the seed-0 value: ±15% (BTS) and ±10% (shear), which hold
 # all three seeds. (Full size: BTS 9,000 spheres 5.0 MPa, shear 161,000 spheres 128 kN.)
+# Session 11: the coarse shear peak scatters more with the time step than with the seed: at
+# seed 0, solver.safety_factor 0.69 / 0.71 gave 216.2 / 196.0 kN (the damping of sessions 1–10),
+# and 0.7 / 0.85 / 0.9 / 0.95 gave 192.4 / 173.9 / 200.3 / 222.4 kN with the coupled damping:
+# the nine runs average 196 kN (sd 15), so the shear band is ±15% about 196 kN
 @pytest.mark.parametrize("name, key, peak, rel", [("bts", "peak_stress", 5.93e6, 0.15),
-                                                   ("shear", "peak_force", 182.9e3, 0.10)])
+                                                   ("shear", "peak_force", 196e3, 0.15)])
 def test_bts_and_shear_run_to_failure(tmp_path, name, key, peak, rel):
     count = 1500 if name == "bts" else 3000
     s = run(name, [f"specimen.count={count}", "loading.velocity=0.4"] + FAST, out_dir=tmp_path, quiet=True)

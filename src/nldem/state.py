@@ -191,8 +191,12 @@ class ParticleState(ArrayState):
         Field("dmat", F8, (6,), "translational damping matrix Σ c (xx yy zz xy yz xz) [N s/m]",
               checkpoint=False),
         Field("rmat", F8, (6,), "rotational damping matrix [N m s]", checkpoint=False),
+        Field("dcpl", F8, (3,), "translation–rotation coupling of the damping, Σ c_t a e [N s] "
+              "(e the unit vector from the centre to the contact, a the lever)", checkpoint=False),
         Field("theta", F8, (), "implicit fraction θ of the translational damping of the step "
               "(nldem.integrate, the neighbour correction)", checkpoint=False),
+        Field("thetaw", F8, (), "implicit fraction of the rotational damping of the step",
+              checkpoint=False),
         Field("dv0", F8, (3,), "Jacobi estimate of the step's velocity increment [m/s] "
               "(the neighbour correction)", checkpoint=False),
         Field("dsum", F8, (3,), "Σ_c C_c Δv_q over the particle's interactions [N] (the "

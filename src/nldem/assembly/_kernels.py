@@ -17,10 +17,16 @@ from .._vec import FASTMATH
 
 
 @njit(cache=True, inline="always")
-def add_damping(dmat, rmat, p, cn, ct, nx, ny, nz, a):
+def add_damping(dmat, rmat, dcpl, p, cn, ct, nx, ny, nz, a, es):
     """Add one contact's damping matrices to particle p: c_t I + (c_n − c_t) n⊗n (translation)
-    and c_t a² (I − n⊗n) (rotation, lever a), stored as (xx, yy, zz, xy, yz, xz)."""
+    and c_t a² (I − n⊗n) (rotation, lever a), stored as (xx, yy, zz, xy, yz, xz), and the
+    coupling vector c_t a e, e = es n the unit vector from p's centre to the contact (es = ±1):
+    the damping force on p has −c_t a e × ω_p, its torque −c_t a e × v_p (own terms)."""
     dc = cn - ct
+    ca = es * ct * a
+    dcpl[p, 0] += ca * nx
+    dcpl[p, 1] += ca * ny
+    dcpl[p, 2] += ca * nz
     rc = ct * a * a
     dmat[p, 0] += ct + dc * nx * nx
     dmat[p, 1] += ct + dc * ny * ny
@@ -72,6 +78,7 @@ def gather(P, K, init):
     sraw = P.sraw
     dmat = P.dmat
     rmat = P.rmat
+    dcpl = P.dcpl
     ptr = K.ptr
     ent = K.ent
     bi = K.i
@@ -94,15 +101,19 @@ def gather(P, K, init):
             for c in range(6):
                 dmat[p, c] = 0.0
                 rmat[p, c] = 0.0
+            for c in range(3):
+                dcpl[p, c] = 0.0
         for k in range(ptr[p], ptr[p + 1]):
             b = ent[k]
             if bi[b] == p:
                 a = branch[b]
+                es = -1.0
                 for c in range(3):
                     f[p, c] += force[b, c] + fdamp[b, c]
                     t[p, c] += torque_i[b, c]
             else:
                 a = dist[b] - branch[b]
+                es = 1.0
                 for c in range(3):
                     f[p, c] -= force[b, c] + fdamp[b, c]
                     t[p, c] += torque_j[b, c]
@@ -112,7 +123,8 @@ def gather(P, K, init):
             cn = cdamp[b, 0]
             ct = cdamp[b, 1]
             if cn != 0.0 or ct != 0.0:
-                add_damping(dmat, rmat, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2], a)
+                add_damping(dmat, rmat, dcpl, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2],
+                            a, es)
 
 
 

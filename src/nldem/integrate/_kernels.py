@@ -20,14 +20,20 @@ Jacobi iteration from the particle's own block (m I + Δt θ_i D_i):
 with :data:`DAMPING_SWEEPS` = 1 sweep (``solver.damping_sweeps``; a fixed particle's Δv⁰ is its
 prescribed increment). The predictor alone (0 sweeps, the scheme before issue 19) treats the
 neighbours as at rest and so adds Δt θ D_i to the inertia of any accelerating motion, rigid
-motion included (a mass scaling: ~2.3 m to the median particle of the 12,000-sphere UCS at the
+motion included (a mass scaling: ~2.6 m to the median particle of the 12,000-sphere UCS at the
 default step); the sweep takes the neighbours' increments into account and leaves
-m (1/(1 − ρ²) − 1), ρ = Δt θ λ/(m + Δt θ λ) (~1 m there), and makes the fastest modes heavier
+m (1/(1 − ρ²) − 1), ρ = Δt θ λ/(m + Δt θ λ) (~1.1 m there), and makes the fastest modes heavier
 still (a single bond's normal mode is stable at any step). More sweeps converge towards the exact solve only
 where the blocks are diagonally dominant; with anisotropic D_i they are not always, and 2 or 3
 sweeps measured less stable than 1 (benchmarks/RESULTS.md, session 11). Statics are unchanged.
-Rotations: the implicit part is in the particle's own spin only, with I_i and the rotational
-damping matrix. Then x ← x + Δt v⁺.
+Rotations: the implicit part couples the particle's own velocity and spin. A tangential damper
+acts on the contact point's velocity v + ω × a e (lever a, e from the centre to the contact), so
+the own block is [[m I + Δt θ D, −Δt θ_c [s]×], [Δt θ_c [s]×, I I + Δt θ_ω R]] with R the
+rotational damping matrix, s = Σ c_t a e (P.dcpl), θ_ω the rotational fraction (the same rule
+with I and R) and θ_c = √(θ θ_ω); :func:`_coupled_solve` solves it. Without the coupling a small
+sphere that slides and rolls against a plate (its contact point has inverse mass 1/m + a²/I) set
+the stable step: 1.1 × min √(m*/k_n) at 2,000 and 12,000 spheres, ~1.3–1.4 with it (session 11).
+The neighbours' spins are not in the sweep. Then x ← x + Δt v⁺.
 Local damping: F ← F − α |F| sgn v, component-wise, before the solve.
 """
 from __future__ import annotations
@@ -42,8 +48,8 @@ from .._vec import FASTMATH
 #: config's ``solver.explicit_damping_limit``: a smaller value raises the stable step (one
 #: critically damped bond between free spheres is stable for Δt² k/m* ≤ 4 − 4 a_lim without
 #: the sweep) and takes more of the damping implicitly. At 0.1 the 12,000-sphere UCS is stable
-#: to ~1.1 × min √(m*/k_n) instead of ~0.87 at 0.5 (benchmarks/RESULTS.md, "The explicit
-#: damping limit" and session 11)
+#: to ~1.1 × min √(m*/k_n) instead of ~0.87 at 0.5 with the diagonal blocks, ~1.4 with the
+#: coupled block (benchmarks/RESULTS.md, "The explicit damping limit" and session 11)
 A_LIM = 0.1
 
 #: default number of Jacobi sweeps of the neighbour correction (``solver.damping_sweeps``;
@@ -78,6 +84,67 @@ def _implicit_fraction(mass, dt, dxx, dyy, dzz, dxy, dyz, dxz, a_lim):
     if dt * g <= a_lim * mass:
         return 0.0
     return 1.0 - a_lim * mass / (dt * g)
+
+
+@njit(cache=True, inline="always")
+def _coupled_solve(m, inertia, hv, hw, d, r, s, fx, fy, fz, tx, ty, tz):
+    """Solve the particle's own 6×6 block of the implicit damping,
+
+        [m I + h_v D     −h_c [s]× ] [a]   [F]
+        [ h_c [s]×     I I + h_ω R ] [α] = [T],   h_c = √(h_v h_ω),
+
+    (D, R: rows d, r of P.dmat, P.rmat; s: P.dcpl, the translation–rotation coupling; [s]× the
+    cross-product matrix, [s]× u = s × u) by the Schur complement on the rotations; returns
+    (a, α) as a 6-tuple [m/s², rad/s²]."""
+    # A = m I + h_v D and its inverse (symmetric, cofactors)
+    a00 = m + hv * d[0]
+    a11 = m + hv * d[1]
+    a22 = m + hv * d[2]
+    a01 = hv * d[3]
+    a12 = hv * d[4]
+    a02 = hv * d[5]
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a11 * a02
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    inv = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
+    i00, i01, i02, i11, i12, i22 = c00 * inv, c01 * inv, c02 * inv, c11 * inv, c12 * inv, c22 * inv
+    hc = math.sqrt(hv * hw)
+    sx, sy, sz = hc * s[0], hc * s[1], hc * s[2]
+    # Y = A⁻¹ [s]× (columns: A⁻¹ (s × e_k)), then S = C + [s]× Y (symmetric)
+    y0x = i01 * sz - i02 * sy
+    y0y = i11 * sz - i12 * sy
+    y0z = i12 * sz - i22 * sy
+    y1x = -i00 * sz + i02 * sx
+    y1y = -i01 * sz + i12 * sx
+    y1z = -i02 * sz + i22 * sx
+    y2x = i00 * sy - i01 * sx
+    y2y = i01 * sy - i11 * sx
+    y2z = i02 * sy - i12 * sx
+    # [s]× y = s × y for each column
+    s00 = sy * y0z - sz * y0y
+    s11 = sz * y1x - sx * y1z
+    s22 = sx * y2y - sy * y2x
+    s01 = sy * y1z - sz * y1y
+    s12 = sz * y2x - sx * y2z
+    s02 = sy * y2z - sz * y2y
+    # u = A⁻¹ F, right side T − [s]× u
+    ux = i00 * fx + i01 * fy + i02 * fz
+    uy = i01 * fx + i11 * fy + i12 * fz
+    uz = i02 * fx + i12 * fy + i22 * fz
+    bx = tx - (sy * uz - sz * uy)
+    by = ty - (sz * ux - sx * uz)
+    bz = tz - (sx * uy - sy * ux)
+    wx, wy, wz = _solve_sym(inertia, hw * r[0] + s00, hw * r[1] + s11, hw * r[2] + s22,
+                            hw * r[3] + s01, hw * r[4] + s12, hw * r[5] + s02, bx, by, bz)
+    # a = A⁻¹ (F + [s]× α)
+    gx = fx + (sy * wz - sz * wy)
+    gy = fy + (sz * wx - sx * wz)
+    gz = fz + (sx * wy - sy * wx)
+    return (i00 * gx + i01 * gy + i02 * gz, i01 * gx + i11 * gy + i12 * gz,
+            i02 * gx + i12 * gy + i22 * gz, wx, wy, wz)
 
 
 @njit(cache=True, inline="always")
@@ -125,6 +192,10 @@ def predict_increment(P, dt, alpha, gravity, a_lim):
     fixed = P.fixed
     v_fixed = P.v_fixed
     theta = P.theta
+    thetaw = P.thetaw
+    inertia = P.inertia
+    rmat = P.rmat
+    dcpl = P.dcpl
     dv0 = P.dv0
     dsum = P.dsum
     f = P.f
@@ -143,10 +214,12 @@ def predict_increment(P, dt, alpha, gravity, a_lim):
             fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
         th = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2], dmat[i, 3],
                                 dmat[i, 4], dmat[i, 5], a_lim)
+        tw = _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
+                                rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
         theta[i] = th
-        h = dt * th
-        ax, ay, az = _solve_sym(m[i], h * dmat[i, 0], h * dmat[i, 1], h * dmat[i, 2],
-                                h * dmat[i, 3], h * dmat[i, 4], h * dmat[i, 5], fx, fy, fz)
+        thetaw[i] = tw
+        ax, ay, az, bx, by, bz = _coupled_solve(m[i], inertia[i], dt * th, dt * tw, dmat[i],
+                                                rmat[i], dcpl[i], fx, fy, fz, tx, ty, tz)
         dv0[i, 0] = ax * dt
         dv0[i, 1] = ay * dt
         dv0[i, 2] = az * dt
@@ -202,6 +275,10 @@ def refine_increment(P, dt, alpha, gravity):
     m = P.m
     dmat = P.dmat
     theta = P.theta
+    thetaw = P.thetaw
+    inertia = P.inertia
+    rmat = P.rmat
+    dcpl = P.dcpl
     dv0 = P.dv0
     dsum = P.dsum
     f = P.f
@@ -213,11 +290,9 @@ def refine_increment(P, dt, alpha, gravity):
             fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
             if alpha != 0.0:
                 fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
-            h = dt * th
-            ax, ay, az = _solve_sym(m[i], h * dmat[i, 0], h * dmat[i, 1], h * dmat[i, 2],
-                                    h * dmat[i, 3], h * dmat[i, 4], h * dmat[i, 5],
-                                    fx + th * dsum[i, 0], fy + th * dsum[i, 1],
-                                    fz + th * dsum[i, 2])
+            ax, ay, az, bx, by, bz = _coupled_solve(
+                m[i], inertia[i], dt * th, dt * thetaw[i], dmat[i], rmat[i], dcpl[i],
+                fx + th * dsum[i, 0], fy + th * dsum[i, 1], fz + th * dsum[i, 2], tx, ty, tz)
             dv0[i, 0] = ax * dt
             dv0[i, 1] = ay * dt
             dv0[i, 2] = az * dt
@@ -278,6 +353,8 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim, sweeps):
     fixed = P.fixed
     v_fixed = P.v_fixed
     theta = P.theta
+    thetaw = P.thetaw
+    dcpl = P.dcpl
     dsum = P.dsum
     n = x.shape[0]
     for i in prange(n):
@@ -312,19 +389,17 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim, sweeps):
             fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
         if sweeps > 0:
             th_i = theta[i]
+            tw_i = thetaw[i]
             cx, cy, cz = th_i * dsum[i, 0], th_i * dsum[i, 1], th_i * dsum[i, 2]
         else:
             th_i = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
                                       dmat[i, 3], dmat[i, 4], dmat[i, 5], a_lim)
+            tw_i = _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
+                                      rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
             cx, cy, cz = 0.0, 0.0, 0.0
-        th = dt * th_i
-        ax, ay, az = _solve_sym(m[i], th * dmat[i, 0], th * dmat[i, 1], th * dmat[i, 2],
-                                th * dmat[i, 3], th * dmat[i, 4], th * dmat[i, 5],
-                                fx + cx, fy + cy, fz + cz)
-        tr = dt * _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
-                                     rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
-        bx, by, bz = _solve_sym(inertia[i], tr * rmat[i, 0], tr * rmat[i, 1], tr * rmat[i, 2],
-                                tr * rmat[i, 3], tr * rmat[i, 4], tr * rmat[i, 5], tx, ty, tz)
+        ax, ay, az, bx, by, bz = _coupled_solve(m[i], inertia[i], dt * th_i, dt * tw_i,
+                                                dmat[i], rmat[i], dcpl[i], fx + cx, fy + cy,
+                                                fz + cz, tx, ty, tz)
         # energy of the forces added here, over this step's displacement v Δt
         vx, vy, vz, wx, wy, wz = v[i, 0], v[i, 1], v[i, 2], w[i, 0], w[i, 1], w[i, 2]
         if alpha != 0.0:  # (without local damping f_loc stays zero)

@@ -48,6 +48,7 @@ def wall_forces(P, W, law, dt):
     t = P.t
     sraw = P.sraw
     dmat = P.dmat
+    dcpl = P.dcpl
     rmat = P.rmat
     wp = W.point
     wn = W.normal
@@ -159,7 +160,7 @@ def wall_forces(P, W, law, dt):
                 for e2 in range(3):
                     sraw[i, c, e2] += e[c] * l[e2]
             # damping matrices for the semi-implicit integrator (see nldem.assembly.gather)
-            add_damping(dmat, rmat, i, cn, ct, n[0], n[1], n[2], h)
+            add_damping(dmat, rmat, dcpl, i, cn, ct, n[0], n[1], n[2], h, -1.0)
 
 
 @njit(cache=True, fastmath=FASTMATH)
