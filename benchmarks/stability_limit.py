@@ -14,15 +14,18 @@ Nyquist frequency. A report, not a timing: other jobs may run beside it.
 
 It also prints, after 20 steps at the scenario's own time step, the particles' damping numbers
 a = Δt g/m (g the Gershgorin bound of the damping matrix D_i, as in the integrator) and the inertia
-the implicit part adds to accelerating motion, Δt θ g/m with θ = max(0, 1 − a_lim/a), for the
-explicit damping limits a_lim of ``--limits``.
+the implicit part adds to accelerating motion without the neighbour sweep
+(``solver.damping_sweeps = 0``), Δt θ g/m with θ = max(0, 1 − a_lim/a), for the explicit damping
+limits a_lim of ``--limits`` (one sweep leaves (1/(1 − ρ²) − 1) m of it, ρ = Δt θ g/(m + Δt θ g)).
 
     python benchmarks/stability_limit.py --chain     # the 1-D model only (numpy, seconds)
 
 ``--chain`` prints instead the limit of the same scheme on a 1-D chain of 40 equal spheres joined
 by springs k and critical dampers c = 2√(m* k) (m* = m/2), with a spring and a damper to a wall
 at each end: the largest Ω = Δt/√(m*/k) whose step matrix has spectral radius ≤ 1, by bisection,
-for a_lim = 2, 1, 0.5, 0.25, 0.1, 0.01 and undamped.
+for a_lim = 2, 1, 0.5, 0.25, 0.1, 0.01 and undamped, and with 1–3 neighbour sweeps; then the same
+for one sphere that slides and rolls on a plate (:func:`plate_limit`), with the damping's
+translation–rotation coupling explicit (the blocks apart, before session 11) or implicit.
 """
 from __future__ import annotations
 
@@ -60,11 +63,51 @@ def measure(scenario: str, count: int, steps: int, factors, extra=()) -> list[di
     return rows
 
 
-def chain_limit(a_lim: float, n: int = 40, gamma: float = 1.0) -> float:
+def _bisect(radius, lo=0.05, hi=3.0):
+    """Largest Ω in [lo, hi] with radius(Ω) ≤ 1, by bisection (hi itself when all are stable)."""
+    if radius(hi) <= 1.0 + 1e-9:
+        return hi
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if radius(mid) <= 1.0 + 1e-9 else (lo, mid)
+    return lo
+
+
+def plate_limit(a_lim: float, coupled: bool, gamma: float = 1.0) -> float:
+    """Largest Ω = Δt √(k_t/m) for a sphere on a plate that slides and rolls (degrees of freedom
+    x and φ, contact point u = x + a φ, a = r, I = 0.4 m r²; a tangential spring k_t and a
+    damper c = 2γ√(m k_t) on u) under the integrator's scheme: the damping beyond a_lim implicit
+    per block, with the translation–rotation coupling implicit too (``coupled``, the scheme
+    since session 11) or explicit (before)."""
+    import numpy as np
+
+    m, r, kt = 1.0, 1.0, 1.0
+    inertia = 0.4 * m * r * r
+    mass = np.diag([m, inertia])
+    lever = np.array([[1.0, r], [r, r * r]])
+    stiff, damp = kt * lever, 2.0 * gamma * np.sqrt(m * kt) * lever
+
+    def radius(omega):
+        dt = omega * np.sqrt(m / kt)
+        th = np.array([0.0 if dt * damp[k, k] <= a_lim * mass[k, k]
+                       else 1.0 - a_lim * mass[k, k] / (dt * damp[k, k]) for k in range(2)])
+        root = np.sqrt(th)
+        implicit = damp * np.outer(root, root) if coupled else np.diag(th * np.diag(damp))
+        minv = np.linalg.inv(mass + dt * implicit)
+        vx, vv = -dt * minv @ stiff, np.eye(2) - dt * minv @ damp
+        amp = np.block([[np.eye(2) + dt * vx, dt * vv], [vx, vv]])
+        return np.abs(np.linalg.eigvals(amp)).max()
+
+    return _bisect(radius, hi=6.0)
+
+
+def chain_limit(a_lim: float, n: int = 40, gamma: float = 1.0, sweeps: int = 0) -> float:
     """Largest Ω = Δt √(k/m*) for which the integrator's scheme on the 1-D chain (module
     docstring) is stable: explicit springs, damping at the old velocity, and the part of each
-    sphere's damping number beyond a_lim implicit in its own velocity (θ of
-    nldem.integrate._kernels._implicit_fraction, with g = Σ|C_ij| the Gershgorin bound)."""
+    sphere's damping number beyond a_lim implicit (θ of
+    nldem.integrate._kernels._implicit_fraction, with g = Σ|C_ij| the Gershgorin bound), solved
+    in the sphere's own velocity and then ``sweeps`` Jacobi sweeps over the neighbours' (the
+    truncated Neumann series of the implicit system)."""
     import numpy as np
 
     m, k = 1.0, 1.0
@@ -85,16 +128,17 @@ def chain_limit(a_lim: float, n: int = 40, gamma: float = 1.0) -> float:
         dt = omega * np.sqrt(mstar / k)
         theta = np.zeros(n) if gamma == 0 else np.where(dt * g <= a_lim * m, 0.0,
                                                         1.0 - a_lim * m / (dt * g))
-        minv = np.diag(1.0 / (m + dt * theta * np.diag(damp)))
+        binv = np.diag(1.0 / (m + dt * theta * np.diag(damp)))
+        off = -dt * theta[:, None] * (damp - np.diag(np.diag(damp)))
+        minv, term = binv.copy(), binv.copy()
+        for _ in range(sweeps):
+            term = binv @ off @ term
+            minv = minv + term
         vx, vv = -dt * minv @ stiff, np.eye(n) - dt * minv @ damp
         amp = np.block([[np.eye(n) + dt * vx, dt * vv], [vx, vv]])
         return np.abs(np.linalg.eigvals(amp)).max()
 
-    lo, hi = 0.05, 3.0
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if radius(mid) <= 1.0 + 1e-9 else (lo, mid)
-    return lo
+    return _bisect(radius)
 
 
 def damping_numbers(scenario: str, count: int, limits, extra=()) -> dict:
@@ -135,12 +179,21 @@ def main(argv=None) -> None:
         for lim in (2.0, 1.0, 0.5, 0.25, 0.1, 0.01):
             print(f"  a_lim = {lim}: {chain_limit(lim):.3f}")
         print(f"  undamped: {chain_limit(0.5, gamma=0.0):.3f}")
+        print("  with neighbour sweeps, a_lim = 0.1 (3.000: stable to the end of the scan):")
+        for k in (1, 2, 3):
+            print(f"    {k} sweep(s): {chain_limit(0.1, sweeps=k):.3f}")
+        print("sphere sliding and rolling on a plate, critical damper: stable up to "
+              "Omega = dt/sqrt(m/k_t) =")
+        for lim in (0.5, 0.1):
+            print(f"  a_lim = {lim}: blocks apart {plate_limit(lim, False):.3f}, "
+                  f"coupled {plate_limit(lim, True):.3f}")
+        print(f"  undamped: {plate_limit(0.1, False, gamma=0.0):.3f}")
         return
     nums = damping_numbers(a.scenario, a.count, a.limits, a.extra)
     print("percentiles 5, 25, 50, 75, 95, 100 at the scenario's time step:")
     print("  damping number a = dt g/m:", " ".join(f"{v:.3f}" for v in nums["a"]))
     for lim in a.limits:
-        print(f"  added inertia dt theta g/m at a_lim = {lim}:",
+        print(f"  added inertia dt theta g/m (no sweep) at a_lim = {lim}:",
               " ".join(f"{v:.3f}" for v in nums[lim]))
     print(f"{a.scenario}, {a.count} spheres, {a.steps} steps; S × min √(m*/k_n)")
     for r in measure(a.scenario, a.count, a.steps, a.factors, a.extra):

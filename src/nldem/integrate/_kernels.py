@@ -18,14 +18,14 @@ Jacobi iteration from the particle's own block (m I + Δt θ_i D_i):
     Δv_i  = Δt (m I + Δt θ_i D_i)⁻¹ (F_i + θ_i Σ_c C_c Δv⁰_j)              (one sweep)
 
 with :data:`DAMPING_SWEEPS` = 1 sweep (``solver.damping_sweeps``; a fixed particle's Δv⁰ is its
-prescribed increment). The predictor alone (0 sweeps, the scheme before issue 19) treats the
+prescribed increment). The predictor alone (0 sweeps, the scheme up to session 10) treats the
 neighbours as at rest and so adds Δt θ D_i to the inertia of any accelerating motion, rigid
 motion included (a mass scaling: ~2.6 m to the median particle of the 12,000-sphere UCS at the
 default step); the sweep takes the neighbours' increments into account and leaves
 m (1/(1 − ρ²) − 1), ρ = Δt θ λ/(m + Δt θ λ) (~1.1 m there), and makes the fastest modes heavier
-still (a single bond's normal mode is stable at any step). More sweeps converge towards the exact solve only
-where the blocks are diagonally dominant; with anisotropic D_i they are not always, and 2 or 3
-sweeps measured less stable than 1 (benchmarks/RESULTS.md, session 11). Statics are unchanged.
+still (a single bond's normal mode is stable at any step). More sweeps converge towards the
+exact solve only where the blocks are diagonally dominant; with anisotropic D_i they are not
+always, and 2 or 3 sweeps measured less stable than 1 (benchmarks/RESULTS.md, session 11). Statics are unchanged.
 Rotations: the implicit part couples the particle's own velocity and spin. A tangential damper
 acts on the contact point's velocity v + ω × a e (lever a, e from the centre to the contact), so
 the own block is [[m I + Δt θ D, −Δt θ_c [s]×], [Δt θ_c [s]×, I I + Δt θ_ω R]] with R the
