@@ -288,7 +288,12 @@ def _rows(path) -> int:
         return -1
 
 
-SLOW_UCS = TINY_UCS + ["loading.velocity=0.05"]  # ~8000 steps: seconds, long enough to kill
+# ~8000 steps: seconds, long enough to kill. One thread in both runs (the subprocess has
+# NUMBA_NUM_THREADS=1): the history's energy columns are prange sums, whose last bits depend
+# on the thread count, and solver.threads = 0 keeps whatever count the test process was left
+# with by earlier tests (seen in session 11: 1 vs 2 threads differ in kinetic_energy,
+# energy_bonds, energy_contacts and energy_balance_error from the first row)
+SLOW_UCS = TINY_UCS + ["loading.velocity=0.05", "solver.threads=1"]
 
 
 def test_history_is_written_while_running_and_a_sigkilled_run_resumes_byte_identical(tmp_path):
