@@ -180,11 +180,13 @@ def _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz):
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
-def predict_increment(P, dt, alpha, gravity, a_lim):
-    """The Jacobi predictor of the neighbour correction (module docstring): per particle i,
-    θ_i into P.theta and Δv⁰_i = Δt (m I + Δt θ_i D_i)⁻¹ F_i [m/s] into P.dv0 (for a fixed
-    particle θ = 0 and Δv⁰ = v_fixed − v, its prescribed increment); P.dsum zeroed for
-    :func:`neighbour_sweep`. Arguments as :func:`symplectic_euler`."""
+def jacobi_increment(P, dt, alpha, gravity, a_lim, first):
+    """One Jacobi iteration of the neighbour correction (module docstring), per particle i:
+    Δv⁰_i = Δt (own 6×6 block)⁻¹ (F_i + θ_i P.dsum_i) [m/s] into P.dv0, then P.dsum zeroed for
+    the next :func:`neighbour_sweep`. ``first``: the predictor — θ_i (and the rotational
+    fraction) into P.theta / P.thetaw, and no neighbour term (for a fixed particle θ = 0 and
+    Δv⁰ = v_fixed − v, its prescribed increment); otherwise the particles with θ_i = 0 keep
+    theirs. Arguments as :func:`symplectic_euler`."""
     v = P.v
     w = P.w
     m = P.m
@@ -202,27 +204,34 @@ def predict_increment(P, dt, alpha, gravity, a_lim):
     t = P.t
     f_ext = P.f_ext
     for i in prange(v.shape[0]):
+        if first:
+            if fixed[i] != 0:
+                theta[i] = 0.0
+                for c in range(3):
+                    dv0[i, c] = v_fixed[i, c] - v[i, c]
+                    dsum[i, c] = 0.0
+                continue
+            theta[i] = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2],
+                                          dmat[i, 3], dmat[i, 4], dmat[i, 5], a_lim)
+            thetaw[i] = _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
+                                           rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
+        th = theta[i]
+        if first or th != 0.0:
+            fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
+            if alpha != 0.0:
+                fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
+            if not first:
+                fx += th * dsum[i, 0]
+                fy += th * dsum[i, 1]
+                fz += th * dsum[i, 2]
+            ax, ay, az, bx, by, bz = _coupled_solve(m[i], inertia[i], dt * th, dt * thetaw[i],
+                                                    dmat[i], rmat[i], dcpl[i], fx, fy, fz, tx,
+                                                    ty, tz)
+            dv0[i, 0] = ax * dt
+            dv0[i, 1] = ay * dt
+            dv0[i, 2] = az * dt
         for c in range(3):
             dsum[i, c] = 0.0
-        if fixed[i] != 0:
-            theta[i] = 0.0
-            for c in range(3):
-                dv0[i, c] = v_fixed[i, c] - v[i, c]
-            continue
-        fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
-        if alpha != 0.0:
-            fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
-        th = _implicit_fraction(m[i], dt, dmat[i, 0], dmat[i, 1], dmat[i, 2], dmat[i, 3],
-                                dmat[i, 4], dmat[i, 5], a_lim)
-        tw = _implicit_fraction(inertia[i], dt, rmat[i, 0], rmat[i, 1], rmat[i, 2],
-                                rmat[i, 3], rmat[i, 4], rmat[i, 5], a_lim)
-        theta[i] = th
-        thetaw[i] = tw
-        ax, ay, az, bx, by, bz = _coupled_solve(m[i], inertia[i], dt * th, dt * tw, dmat[i],
-                                                rmat[i], dcpl[i], fx, fy, fz, tx, ty, tz)
-        dv0[i, 0] = ax * dt
-        dv0[i, 1] = ay * dt
-        dv0[i, 2] = az * dt
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
@@ -266,40 +275,6 @@ def neighbour_sweep(P, K):
         dsum[p, 2] += sz
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
-def refine_increment(P, dt, alpha, gravity):
-    """One more Jacobi iteration: Δv⁰_i ← Δt (m I + Δt θ_i D_i)⁻¹ (F_i + θ_i P.dsum_i) for the
-    particles with θ_i > 0, then P.dsum zeroed for the next :func:`neighbour_sweep`."""
-    v = P.v
-    w = P.w
-    m = P.m
-    dmat = P.dmat
-    theta = P.theta
-    thetaw = P.thetaw
-    inertia = P.inertia
-    rmat = P.rmat
-    dcpl = P.dcpl
-    dv0 = P.dv0
-    dsum = P.dsum
-    f = P.f
-    t = P.t
-    f_ext = P.f_ext
-    for i in prange(v.shape[0]):
-        th = theta[i]
-        if th != 0.0:
-            fx, fy, fz, tx, ty, tz = _applied_force(f, t, m, f_ext, i, gravity)
-            if alpha != 0.0:
-                fx, fy, fz, tx, ty, tz = _local_damping(alpha, v, w, i, fx, fy, fz, tx, ty, tz)
-            ax, ay, az, bx, by, bz = _coupled_solve(
-                m[i], inertia[i], dt * th, dt * thetaw[i], dmat[i], rmat[i], dcpl[i],
-                fx + th * dsum[i, 0], fy + th * dsum[i, 1], fz + th * dsum[i, 2], tx, ty, tz)
-            dv0[i, 0] = ax * dt
-            dv0[i, 1] = ay * dt
-            dv0[i, 2] = az * dt
-        for c in range(3):
-            dsum[i, c] = 0.0
-
-
 @njit(cache=True)
 def neighbour_correction(P, B, C, contacts, dt, alpha, gravity, a_lim, sweeps):
     """Before :func:`symplectic_euler` with the same ``sweeps``: the predictor and ``sweeps``
@@ -307,10 +282,8 @@ def neighbour_correction(P, B, C, contacts, dt, alpha, gravity, a_lim, sweeps):
     docstring). Nothing for sweeps = 0."""
     if sweeps <= 0:
         return
-    predict_increment(P, dt, alpha, gravity, a_lim)
     for s in range(sweeps):
-        if s > 0:
-            refine_increment(P, dt, alpha, gravity)
+        jacobi_increment(P, dt, alpha, gravity, a_lim, s == 0)
         neighbour_sweep(P, B)
         if contacts:
             neighbour_sweep(P, C)
