@@ -38,3 +38,17 @@ def test_cache_files_removed_when_a_source_changes_and_kept_otherwise(tmp_path):
 
 def test_check_on_a_tree_without_cache_files_removes_nothing(tmp_path):
     assert _jit_cache.check(tmp_path / "missing") is False
+
+
+def test_no_kernel_is_compiled_with_reassociation():
+    # "reassoc" (also in fastmath=True) made a freshly compiled kernel and its cached copy differ
+    # in the last bits (session 12): a run resumed in a new process then left the killed run's
+    # trajectory. nldem._vec.FASTMATH is the one set of flags the kernels use.
+    import re
+
+    from nldem._vec import FASTMATH
+
+    assert "reassoc" not in FASTMATH and "fast" not in FASTMATH
+    for path in _jit_cache.kernel_sources():
+        text = path.read_text()
+        assert not re.search(r"fastmath\s*=\s*(True|\{)", text), path

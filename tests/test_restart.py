@@ -292,7 +292,10 @@ def _rows(path) -> int:
 # NUMBA_NUM_THREADS=1): the history's energy columns are prange sums, whose last bits depend
 # on the thread count, and solver.threads = 0 keeps whatever count the test process was left
 # with by earlier tests (seen in session 11: 1 vs 2 threads differ in kinetic_energy,
-# energy_bonds, energy_contacts and energy_balance_error from the first row)
+# energy_bonds, energy_contacts and energy_balance_error from the first row). The subprocess may
+# load kernels from numba's cache that this process compiled itself: the two are the same machine
+# code only without the "reassoc" fast-math flag (test_jit_cache; session 12 found it by this test
+# failing in fresh clones, where the cache starts empty)
 SLOW_UCS = TINY_UCS + ["loading.velocity=0.05", "solver.threads=1"]
 
 
