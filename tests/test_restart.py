@@ -288,14 +288,12 @@ def _rows(path) -> int:
         return -1
 
 
-# ~8000 steps: seconds, long enough to kill. One thread in both runs (the subprocess has
-# NUMBA_NUM_THREADS=1): the history's energy columns are prange sums, whose last bits depend
-# on the thread count, and solver.threads = 0 keeps whatever count the test process was left
-# with by earlier tests (seen in session 11: 1 vs 2 threads differ in kinetic_energy,
-# energy_bonds, energy_contacts and energy_balance_error from the first row). The subprocess may
-# load kernels from numba's cache that this process compiled itself: the two are the same machine
-# code only without the "reassoc" fast-math flag (test_jit_cache; session 12 found it by this test
-# failing in fresh clones, where the cache starts empty)
+# ~8000 steps: seconds, long enough to kill. The subprocess may load kernels from numba's cache
+# that this process compiled itself (or the other way round): the two are the same machine code
+# only without the "reassoc" fast-math flag (test_jit_cache). Session 11 put the mismatch this
+# test then saw in fresh clones, where the cache starts empty, down to the thread count; session 12
+# found the cache behind it. The thread count does not matter any more (test_thread_count): one
+# thread here keeps the test cheap beside the other worker.
 SLOW_UCS = TINY_UCS + ["loading.velocity=0.05", "solver.threads=1"]
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import sys
 
@@ -125,6 +126,9 @@ def main(argv=None) -> int:
     from .scenarios.runner import Interrupted
 
     args = parser().parse_args(argv)
+    if not faulthandler.is_enabled():
+        # a crash in compiled code (SIGSEGV, SIGBUS, ...) prints the Python stack on stderr
+        faulthandler.enable()
     try:
         return args.func(args)
     except Interrupted as exc:

@@ -395,11 +395,13 @@ def symplectic_euler(P, dt, alpha, gravity, a_lim, sweeps):
         x[i, 2] += v[i, 2] * dt
 
 
-@njit(parallel=True, cache=True, fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def kinetic_energy(v, w, m, inertia):
-    """½ Σ (m v² + I ω²) [J]."""
+    """½ Σ (m v² + I ω²) [J]. A serial sum, in particle order: a prange reduction's last bits
+    depend on the thread count, and this sum goes into the history and the stability monitor
+    (called once a history row or a monitor check, not every step: ~0.3 ms at 161,000 spheres)."""
     e = 0.0
-    for i in prange(v.shape[0]):
+    for i in range(v.shape[0]):
         e += 0.5 * (m[i] * (v[i, 0] ** 2 + v[i, 1] ** 2 + v[i, 2] ** 2)
                     + inertia[i] * (w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2))
     return e
