@@ -404,15 +404,13 @@ def test_thread_count_does_not_change_the_result(tmp_path):
     for run in (one, two):
         np.testing.assert_array_equal(run["pack_x"], run["pack_serial_x"])
         np.testing.assert_array_equal(run["pack_r"], run["pack_serial_r"])
+    # everything bit for bit, the kinetic energy too: Simulation.kinetic_energy() is a serial
+    # sum since session 12 (as a prange reduction it differed by 2-4 ulp between 1 and 2
+    # threads); the history written by the runner is checked in test_thread_count
     for k in one:
-        if k in ("threads", "kinetic"):
+        if k == "threads":
             continue
         np.testing.assert_array_equal(one[k], two[k], err_msg=k)
-    # Simulation.kinetic_energy() is a prange sum (integrate/_kernels.kinetic_energy): a
-    # reduction whose order follows the thread count. Measured: 0x1.dc40d1f567802p-10 J at one
-    # thread, 0x1.dc40d1f567804p-10 at two (2 ulp; 4 ulp on a longer run). It feeds nothing back
-    # into the state (which is bit for bit the same above), so only rounding is allowed here.
-    assert float(two["kinetic"]) == pytest.approx(float(one["kinetic"]), rel=1e-12)
 
 
 def test_power_iteration_time_step_of_a_bond_pair_by_hand():

@@ -1,4 +1,6 @@
-"""A run's results do not depend on the number of numba threads, to the last bit.
+"""A run's history.csv does not depend on the number of numba threads, to the last bit (the
+engine state is checked the same way in test_independent_checks:
+test_thread_count_does_not_change_the_result).
 
 Every kernel gathers per particle or writes per bond (no scatter, no order-dependent reduction),
 and the one sum over particles in the history (the kinetic energy) is serial. Two processes,
