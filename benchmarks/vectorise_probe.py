@@ -12,7 +12,8 @@ It is compiled four ways:
   rows of [n, 3] arrays: the kernels' layout today;
 * ``package helpers, columns``: the same with the vectors as columns of [3, n] arrays;
 * ``flat inline helpers, rows``: the helpers returning flat tuples, ``inline="always"``, rows;
-* ``flat inline helpers, columns``: and the vectors as columns of [3, n] arrays.
+* ``flat inline helpers, columns``: and the vectors as columns of [3, n] arrays;
+* ``flat inline, bond columns``: the per-bond vectors as columns, the particles' as rows.
 
 For each: the best time of 5 blocks of 50 calls [ms] and the number of packed (ymm/zmm)
 double-precision instructions in the assembly. All agree to rounding (checked).
@@ -176,6 +177,27 @@ def flat_columns(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
         cstore3(normal, b, n)
 
 
+@njit(parallel=True, fastmath=FASTMATH)
+def flat_bond_columns(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
+    for b in prange(bi.shape[0]):
+        i = bi[b]
+        j = bj[b]
+        d, nx, ny, nz = pair_frame_flat(row3(x, i), row3(x, j))
+        n = (nx, ny, nz)
+        wi = row3(w, i)
+        wj = row3(w, j)
+        vi = row3(v, i)
+        vj = row3(v, j)
+        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
+                                   n[0], n[1], n[2]) * dt)
+        t_old = tangential_part(carry_flat(col3(ft, b), col3(normal, b), n, cs, sn), n)
+        ai = 0.5 * (d + r[i] - r[j])
+        dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
+        cstore3(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
+        cstore3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
+        cstore3(normal, b, n)
+
+
 def main(nb: int = 60000, npt: int = 12000) -> None:
     rng = np.random.default_rng(0)
     bi = rng.integers(0, npt, nb)
@@ -192,9 +214,11 @@ def main(nb: int = 60000, npt: int = 12000) -> None:
     for name, f, cols in (("package helpers, rows", package_rows, False),
                           ("package helpers, columns", package_columns, True),
                           ("flat inline helpers, rows", flat_rows, False),
-                          ("flat inline helpers, columns", flat_columns, True)):
+                          ("flat inline helpers, columns", flat_columns, True),
+                          ("flat inline, bond columns", flat_bond_columns, "bonds")):
         t = (lambda a: np.ascontiguousarray(a.T)) if cols else (lambda a: a.copy())
-        args = (bi, bj, t(x), t(v), t(w), r, t(normal), t(ft), t(np.zeros((nb, 3))), kt, 1e-6)
+        tp = (lambda a: a.copy()) if cols == "bonds" else t
+        args = (bi, bj, tp(x), tp(v), tp(w), r, t(normal), t(ft), t(np.zeros((nb, 3))), kt, 1e-6)
         one = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
         f(*one)  # compile, and one step from the common start for the comparison
         out[name] = [one[k].T if cols else one[k] for k in (6, 7, 8)]
