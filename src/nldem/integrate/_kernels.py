@@ -42,7 +42,7 @@ import math
 
 from numba import njit, prange
 
-from .._vec import FASTMATH
+from .._vec import FASTMATH, cross
 
 #: default of the largest explicit damping number Δt λ(D)/m kept explicit (stable below 2), the
 #: config's ``solver.explicit_damping_limit``: a smaller value raises the stable step (one
@@ -58,18 +58,22 @@ DAMPING_SWEEPS = 1
 
 
 @njit(cache=True, inline="always")
+def _sym_cofactors(m00, m11, m22, m01, m12, m02):
+    """Cofactors (c00, c01, c02, c11, c12, c22) and determinant of the symmetric 3×3 matrix M
+    (M⁻¹ = C / det)."""
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m11 * m02
+    c11 = m00 * m22 - m02 * m02
+    c12 = m01 * m02 - m00 * m12
+    c22 = m00 * m11 - m01 * m01
+    return c00, c01, c02, c11, c12, c22, m00 * c00 + m01 * c01 + m02 * c02
+
+
+@njit(cache=True, inline="always")
 def _solve_sym(a, dxx, dyy, dzz, dxy, dyz, dxz, bx, by, bz):
     """Solve (a I + D) y = b for symmetric D (stored xx, yy, zz, xy, yz, xz) by cofactors."""
-    m00 = a + dxx
-    m11 = a + dyy
-    m22 = a + dzz
-    c00 = m11 * m22 - dyz * dyz
-    c01 = dxz * dyz - dxy * m22
-    c02 = dxy * dyz - m11 * dxz
-    c11 = m00 * m22 - dxz * dxz
-    c12 = dxy * dxz - m00 * dyz
-    c22 = m00 * m11 - dxy * dxy
-    det = m00 * c00 + dxy * c01 + dxz * c02
+    c00, c01, c02, c11, c12, c22, det = _sym_cofactors(a + dxx, a + dyy, a + dzz, dxy, dyz, dxz)
     inv = 1.0 / det
     return ((c00 * bx + c01 * by + c02 * bz) * inv,
             (c01 * bx + c11 * by + c12 * bz) * inv,
@@ -97,19 +101,10 @@ def _coupled_solve(m, inertia, hv, hw, d, r, s, fx, fy, fz, tx, ty, tz):
     cross-product matrix, [s]× u = s × u) by the Schur complement on the rotations; returns
     (a, α) as a 6-tuple [m/s², rad/s²]."""
     # A = m I + h_v D and its inverse (symmetric, cofactors)
-    a00 = m + hv * d[0]
-    a11 = m + hv * d[1]
-    a22 = m + hv * d[2]
-    a01 = hv * d[3]
-    a12 = hv * d[4]
-    a02 = hv * d[5]
-    c00 = a11 * a22 - a12 * a12
-    c01 = a02 * a12 - a01 * a22
-    c02 = a01 * a12 - a11 * a02
-    c11 = a00 * a22 - a02 * a02
-    c12 = a01 * a02 - a00 * a12
-    c22 = a00 * a11 - a01 * a01
-    inv = 1.0 / (a00 * c00 + a01 * c01 + a02 * c02)
+    c00, c01, c02, c11, c12, c22, det = _sym_cofactors(m + hv * d[0], m + hv * d[1],
+                                                       m + hv * d[2], hv * d[3], hv * d[4],
+                                                       hv * d[5])
+    inv = 1.0 / det
     i00, i01, i02, i11, i12, i22 = c00 * inv, c01 * inv, c02 * inv, c11 * inv, c12 * inv, c22 * inv
     hc = math.sqrt(hv * hw)
     sx, sy, sz = hc * s[0], hc * s[1], hc * s[2]
@@ -123,26 +118,23 @@ def _coupled_solve(m, inertia, hv, hw, d, r, s, fx, fy, fz, tx, ty, tz):
     y2x = i00 * sy - i01 * sx
     y2y = i01 * sy - i11 * sx
     y2z = i02 * sy - i12 * sx
-    # [s]× y = s × y for each column
-    s00 = sy * y0z - sz * y0y
-    s11 = sz * y1x - sx * y1z
-    s22 = sx * y2y - sy * y2x
-    s01 = sy * y1z - sz * y1y
-    s12 = sz * y2x - sx * y2z
-    s02 = sy * y2z - sz * y2y
-    # u = A⁻¹ F, right side T − [s]× u
+    # [s]× Y = s × each column (symmetric: its upper triangle)
+    s00, _, _ = cross(sx, sy, sz, y0x, y0y, y0z)
+    s01, s11, _ = cross(sx, sy, sz, y1x, y1y, y1z)
+    s02, s12, s22 = cross(sx, sy, sz, y2x, y2y, y2z)
+    # u = A⁻¹ F, right side T − s × u
     ux = i00 * fx + i01 * fy + i02 * fz
     uy = i01 * fx + i11 * fy + i12 * fz
     uz = i02 * fx + i12 * fy + i22 * fz
-    bx = tx - (sy * uz - sz * uy)
-    by = ty - (sz * ux - sx * uz)
-    bz = tz - (sx * uy - sy * ux)
+    qx, qy, qz = cross(sx, sy, sz, ux, uy, uz)
     wx, wy, wz = _solve_sym(inertia, hw * r[0] + s00, hw * r[1] + s11, hw * r[2] + s22,
-                            hw * r[3] + s01, hw * r[4] + s12, hw * r[5] + s02, bx, by, bz)
-    # a = A⁻¹ (F + [s]× α)
-    gx = fx + (sy * wz - sz * wy)
-    gy = fy + (sz * wx - sx * wz)
-    gz = fz + (sx * wy - sy * wx)
+                            hw * r[3] + s01, hw * r[4] + s12, hw * r[5] + s02, tx - qx, ty - qy,
+                            tz - qz)
+    # a = A⁻¹ (F + s × α)
+    qx, qy, qz = cross(sx, sy, sz, wx, wy, wz)
+    gx = fx + qx
+    gy = fy + qy
+    gz = fz + qz
     return (i00 * gx + i01 * gy + i02 * gz, i01 * gx + i11 * gy + i12 * gz,
             i02 * gx + i12 * gy + i22 * gz, wx, wy, wz)
 
