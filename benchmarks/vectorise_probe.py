@@ -5,19 +5,21 @@
 One prange loop over random bonds (default 60,000 between 12,000 particles) does what the bond
 kernel does first: the pair frame, the minimal rotation and spin of the tangential history, the
 contact-point velocity, the spring increment and the extra shear force's clip (branch-free).
-It is compiled four ways:
+It is compiled five ways (BUILDS: two loop bodies, :func:`package_loop` and :func:`flat_loop`,
+with the vector accessors of each layout):
 
 * ``package helpers, rows``: the helpers as nldem has them (``pair_frame`` and
   ``contact_velocity`` return nested tuples and are not inlined at numba's IR level), vectors as
   rows of [n, 3] arrays: the kernels' layout today;
 * ``package helpers, columns``: the same with the vectors as columns of [3, n] arrays;
-* ``flat inline helpers, rows``: the helpers returning flat tuples, ``inline="always"``, rows;
+* ``flat inline helpers, rows``: the helpers returning flat tuples, ``inline="always"`` (the
+  ``*_flat`` copies here of ``nldem._pair.pair_frame`` and ``contact_velocity``), rows;
 * ``flat inline helpers, columns``: and the vectors as columns of [3, n] arrays;
 * ``flat inline, bond columns``: the per-bond vectors as columns, the particles' as rows.
 
 For each: the best time of 5 blocks of 50 calls [ms] and the number of packed (ymm/zmm)
 double-precision instructions in the assembly. All agree to rounding (checked).
-Session 12 (benchmarks/RESULTS.md): only the last vectorises.
+Session 12 (benchmarks/RESULTS.md): only the last two vectorise.
 """
 from __future__ import annotations
 
@@ -95,107 +97,61 @@ def contact_velocity_flat(vi, wi, vj, wj, n, ai, aj):
     return dvn, dvx - dvn * n[0], dvy - dvn * n[1], dvz - dvn * n[2]
 
 
-@njit(parallel=True, fastmath=FASTMATH)
-def package_rows(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
-    for b in prange(bi.shape[0]):
-        i = bi[b]
-        j = bj[b]
-        d, n = pair_frame(row3(x, i), row3(x, j))
-        wi = row3(w, i)
-        wj = row3(w, j)
-        vi = row3(v, i)
-        vj = row3(v, j)
-        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
-                                   n[0], n[1], n[2]) * dt)
-        t_old = tangential_part(carry_flat(row3(ft, b), row3(normal, b), n, cs, sn), n)
-        ai = 0.5 * (d + r[i] - r[j])
-        dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, d - ai)
-        store3(ft, b, spring_increment(t_old, kt[b], dvt, dt))
-        store3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
-        store3(normal, b, n)
+def package_loop(pget, bget, bput):
+    """The probe's loop with the package's helpers; pget / bget, bput: how a particle's /
+    bond's 3-vector is read and written (row3, store3 for [n, 3]; col3, cstore3 for [3, n])."""
+    @njit(parallel=True, fastmath=FASTMATH)
+    def loop(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
+        for b in prange(bi.shape[0]):
+            i = bi[b]
+            j = bj[b]
+            d, n = pair_frame(pget(x, i), pget(x, j))
+            wi = pget(w, i)
+            wj = pget(w, j)
+            vi = pget(v, i)
+            vj = pget(v, j)
+            cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
+                                       n[0], n[1], n[2]) * dt)
+            t_old = tangential_part(carry_flat(bget(ft, b), bget(normal, b), n, cs, sn), n)
+            ai = 0.5 * (d + r[i] - r[j])
+            dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, d - ai)
+            bput(ft, b, spring_increment(t_old, kt[b], dvt, dt))
+            bput(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
+            bput(normal, b, n)
+    return loop
 
 
-@njit(parallel=True, fastmath=FASTMATH)
-def package_columns(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
-    for b in prange(bi.shape[0]):
-        i = bi[b]
-        j = bj[b]
-        d, n = pair_frame(col3(x, i), col3(x, j))
-        wi = col3(w, i)
-        wj = col3(w, j)
-        vi = col3(v, i)
-        vj = col3(v, j)
-        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
-                                   n[0], n[1], n[2]) * dt)
-        t_old = tangential_part(carry_flat(col3(ft, b), col3(normal, b), n, cs, sn), n)
-        ai = 0.5 * (d + r[i] - r[j])
-        dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, d - ai)
-        cstore3(ft, b, spring_increment(t_old, kt[b], dvt, dt))
-        cstore3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
-        cstore3(normal, b, n)
+def flat_loop(pget, bget, bput):
+    """The same loop with the flat-tuple, IR-inlined helpers."""
+    @njit(parallel=True, fastmath=FASTMATH)
+    def loop(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
+        for b in prange(bi.shape[0]):
+            i = bi[b]
+            j = bj[b]
+            d, nx, ny, nz = pair_frame_flat(pget(x, i), pget(x, j))
+            n = (nx, ny, nz)
+            wi = pget(w, i)
+            wj = pget(w, j)
+            vi = pget(v, i)
+            vj = pget(v, j)
+            cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
+                                       n[0], n[1], n[2]) * dt)
+            t_old = tangential_part(carry_flat(bget(ft, b), bget(normal, b), n, cs, sn), n)
+            ai = 0.5 * (d + r[i] - r[j])
+            dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
+            bput(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
+            bput(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
+            bput(normal, b, n)
+    return loop
 
 
-@njit(parallel=True, fastmath=FASTMATH)
-def flat_rows(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
-    for b in prange(bi.shape[0]):
-        i = bi[b]
-        j = bj[b]
-        d, nx, ny, nz = pair_frame_flat(row3(x, i), row3(x, j))
-        n = (nx, ny, nz)
-        wi = row3(w, i)
-        wj = row3(w, j)
-        vi = row3(v, i)
-        vj = row3(v, j)
-        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
-                                   n[0], n[1], n[2]) * dt)
-        t_old = tangential_part(carry_flat(row3(ft, b), row3(normal, b), n, cs, sn), n)
-        ai = 0.5 * (d + r[i] - r[j])
-        dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
-        store3(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
-        store3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
-        store3(normal, b, n)
-
-
-@njit(parallel=True, fastmath=FASTMATH)
-def flat_columns(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
-    for b in prange(bi.shape[0]):
-        i = bi[b]
-        j = bj[b]
-        d, nx, ny, nz = pair_frame_flat(col3(x, i), col3(x, j))
-        n = (nx, ny, nz)
-        wi = col3(w, i)
-        wj = col3(w, j)
-        vi = col3(v, i)
-        vj = col3(v, j)
-        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
-                                   n[0], n[1], n[2]) * dt)
-        t_old = tangential_part(carry_flat(col3(ft, b), col3(normal, b), n, cs, sn), n)
-        ai = 0.5 * (d + r[i] - r[j])
-        dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
-        cstore3(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
-        cstore3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
-        cstore3(normal, b, n)
-
-
-@njit(parallel=True, fastmath=FASTMATH)
-def flat_bond_columns(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
-    for b in prange(bi.shape[0]):
-        i = bi[b]
-        j = bj[b]
-        d, nx, ny, nz = pair_frame_flat(row3(x, i), row3(x, j))
-        n = (nx, ny, nz)
-        wi = row3(w, i)
-        wj = row3(w, j)
-        vi = row3(v, i)
-        vj = row3(v, j)
-        cs, sn = spin_cs(0.5 * dot(wi[0] + wj[0], wi[1] + wj[1], wi[2] + wj[2],
-                                   n[0], n[1], n[2]) * dt)
-        t_old = tangential_part(carry_flat(col3(ft, b), col3(normal, b), n, cs, sn), n)
-        ai = 0.5 * (d + r[i] - r[j])
-        dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
-        cstore3(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
-        cstore3(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
-        cstore3(normal, b, n)
+#: name, loop factory, particle layout, bond layout ("rows" [n, 3] or "columns" [3, n])
+BUILDS = (("package helpers, rows", package_loop, "rows", "rows"),
+          ("package helpers, columns", package_loop, "columns", "columns"),
+          ("flat inline helpers, rows", flat_loop, "rows", "rows"),
+          ("flat inline helpers, columns", flat_loop, "columns", "columns"),
+          ("flat inline, bond columns", flat_loop, "rows", "columns"))
+ACCESS = {"rows": (row3, store3), "columns": (col3, cstore3)}
 
 
 def main(nb: int = 60000, npt: int = 12000) -> None:
@@ -211,17 +167,14 @@ def main(nb: int = 60000, npt: int = 12000) -> None:
     ft = rng.random((nb, 3))
     kt = rng.random(nb)
     out = {}
-    for name, f, cols in (("package helpers, rows", package_rows, False),
-                          ("package helpers, columns", package_columns, True),
-                          ("flat inline helpers, rows", flat_rows, False),
-                          ("flat inline helpers, columns", flat_columns, True),
-                          ("flat inline, bond columns", flat_bond_columns, "bonds")):
-        t = (lambda a: np.ascontiguousarray(a.T)) if cols else (lambda a: a.copy())
-        tp = (lambda a: a.copy()) if cols == "bonds" else t
+    for name, factory, players, blayers in BUILDS:
+        f = factory(ACCESS[players][0], *ACCESS[blayers])
+        tp = (lambda a: np.ascontiguousarray(a.T)) if players == "columns" else np.copy
+        t = (lambda a: np.ascontiguousarray(a.T)) if blayers == "columns" else np.copy
         args = (bi, bj, tp(x), tp(v), tp(w), r, t(normal), t(ft), t(np.zeros((nb, 3))), kt, 1e-6)
         one = [a.copy() if isinstance(a, np.ndarray) else a for a in args]
         f(*one)  # compile, and one step from the common start for the comparison
-        out[name] = [one[k].T if cols else one[k] for k in (6, 7, 8)]
+        out[name] = [one[k].T if blayers == "columns" else one[k] for k in (6, 7, 8)]
         best = 1e9
         for _ in range(5):
             t0 = time.perf_counter()
