@@ -335,6 +335,7 @@ _DETERMINISM_SCRIPT = textwrap.dedent("""
     from nldem.walls.plane import PlaneWall, WallSet
 
     out = {"threads": np.array(numba.get_num_threads())}
+    par_min, par_threads_min = K.PAR_MIN, K.PAR_THREADS_MIN
     shape = make_shape("cylinder", diameter=0.03, height=0.06)
     K.PAR_MIN = 10 ** 9  # the packing's serial kernels
     ser = pack(shape, 300, seed=5, max_steps=200, finish_steps=20)
@@ -379,6 +380,15 @@ _DETERMINISM_SCRIPT = textwrap.dedent("""
     out["contact_ft"], out["contact_i"] = cs.ft, cs.i
     out["kinetic"] = np.array(sim.kinetic_energy())
     out["events"] = np.array(sim.events.bond)
+    # the runner's history.csv (every column, the energies too), the packing as it defaults
+    K.PAR_MIN, K.PAR_THREADS_MIN = par_min, par_threads_min
+    from pathlib import Path
+    from nldem.scenarios.runner import run
+    hist = Path(sys.argv[1]).with_suffix("") / "ucs"
+    run("ucs", ["specimen.count=600", "loading.velocity=0.5", "output.vtk_frames=0",
+                "output.plot=false", "output.progress=false", "solver.threads=0"],
+        out_dir=hist, quiet=True)
+    out["history"] = np.frombuffer((hist / "history.csv").read_bytes(), dtype=np.uint8)
     np.savez(sys.argv[1], **out)
 """)
 
@@ -399,14 +409,15 @@ def test_thread_count_does_not_change_the_result(tmp_path):
     assert len(one["events"]) > 0 and np.count_nonzero(one["intact"] == 0) > 0  # bonds broke
     assert np.abs(one["reactions"][:, 2]).min() > 0                      # both plates loaded
     assert int(one["contacts_seen"]) > 0                                  # unbonded contacts too
+    assert one["history"].tobytes().count(b"\n") > 20                    # a UCS's history rows
     # the packing generator: serial and parallel kernels agree (what test_packing's skipped
     # test_thread_count_does_not_change_the_result checked), at one thread and at two
     for run in (one, two):
         np.testing.assert_array_equal(run["pack_x"], run["pack_serial_x"])
         np.testing.assert_array_equal(run["pack_r"], run["pack_serial_r"])
-    # everything bit for bit, the kinetic energy too: Simulation.kinetic_energy() is a serial
-    # sum since session 12 (as a prange reduction it differed by 2-4 ulp between 1 and 2
-    # threads); the history written by the runner is checked in test_thread_count
+    # everything bit for bit, the kinetic energy and the runner's history.csv too:
+    # Simulation.kinetic_energy() is a serial sum since session 12 (as a prange reduction it
+    # differed by 2-4 ulp between 1 and 2 threads)
     for k in one:
         if k == "threads":
             continue

@@ -292,7 +292,7 @@ def _rows(path) -> int:
 # that this process compiled itself (or the other way round): the two are the same machine code
 # only without the "reassoc" fast-math flag (test_jit_cache). Session 11 put the mismatch this
 # test then saw in fresh clones, where the cache starts empty, down to the thread count; session 12
-# found the cache behind it. The thread count does not matter any more (test_thread_count): one
+# found the cache behind it. The thread count does not matter any more (test_independent_checks): one
 # thread here keeps the test cheap beside the other worker.
 SLOW_UCS = TINY_UCS + ["loading.velocity=0.05", "solver.threads=1"]
 
