@@ -8,21 +8,18 @@ contact-point velocity, the spring increment and the extra shear force's clip (b
 It is compiled five ways (BUILDS: two loop bodies, :func:`package_loop` and :func:`flat_loop`,
 with the vector accessors of each layout):
 
-* ``package helpers, rows``: the helpers as nldem had them to session 12 (``pair_frame`` and
-  ``contact_velocity`` returning nested tuples, not inlined at numba's IR level: the
-  ``*_nested`` copies here), vectors as rows of [n, 3] arrays: the kernels' layout then;
+* ``package helpers, rows``: the helpers as nldem has them (``pair_frame`` and
+  ``contact_velocity`` return nested tuples and are not inlined at numba's IR level), vectors as
+  rows of [n, 3] arrays: the kernels' layout today;
 * ``package helpers, columns``: the same with the vectors as columns of [3, n] arrays;
-* ``flat inline helpers, rows``: the helpers returning flat tuples, ``inline="always"``
-  (``nldem._pair.pair_frame`` and ``contact_velocity`` since session 13), rows;
+* ``flat inline helpers, rows``: the helpers returning flat tuples, ``inline="always"`` (the
+  ``*_flat`` copies here of ``nldem._pair.pair_frame`` and ``contact_velocity``), rows;
 * ``flat inline helpers, columns``: and the vectors as columns of [3, n] arrays;
 * ``flat inline, bond columns``: the per-bond vectors as columns, the particles' as rows.
 
 For each: the best time of 5 blocks of 50 calls [ms] and the number of packed (ymm/zmm)
 double-precision instructions in the assembly. All agree to rounding (checked).
-Session 12 (benchmarks/RESULTS.md): only the last two vectorise. Session 13 moved the package
-to the last build (flat inline helpers, bond vectors as columns); in the whole bond kernel that
-gained 25% (layout and inlining), but LLVM vectorising it gained nothing: see RESULTS.md,
-"Speed for larger specimens, session 13".
+Session 12 (benchmarks/RESULTS.md): only the last two vectorise.
 """
 from __future__ import annotations
 
@@ -35,21 +32,19 @@ import numpy as np
 from numba import njit, prange
 
 from nldem._pair import contact_velocity, pair_frame, spring_increment, tangential_part
-from nldem._vec import FASTMATH, col3, cross, cstore3, dot, rotate_about_cs, row3, store3
+from nldem._vec import FASTMATH, cross, dot, rotate_about_cs, row3, store3
 
 
-@njit(fastmath=FASTMATH)
-def pair_frame_nested(xi, xj):
-    """nldem._pair.pair_frame as it was to session 12: (d, n), not IR-inlined."""
-    d, nx, ny, nz = pair_frame(xi, xj)
-    return d, (nx, ny, nz)
+@njit(inline="always")
+def col3(a, i):
+    return a[0, i], a[1, i], a[2, i]
 
 
-@njit(fastmath=FASTMATH)
-def contact_velocity_nested(vi, wi, vj, wj, n, ai, aj):
-    """nldem._pair.contact_velocity as it was to session 12: (dvn, dvt), not IR-inlined."""
-    dvn, tx, ty, tz = contact_velocity(vi, wi, vj, wj, n, ai, aj)
-    return dvn, (tx, ty, tz)
+@njit(inline="always")
+def cstore3(a, i, v):
+    a[0, i] = v[0]
+    a[1, i] = v[1]
+    a[2, i] = v[2]
 
 
 @njit(inline="always", fastmath=FASTMATH)
@@ -81,15 +76,36 @@ def clip_flat(g, h):
     return h[0] * sc, h[1] * sc, h[2] * sc
 
 
+@njit(inline="always", fastmath=FASTMATH)
+def pair_frame_flat(xi, xj):
+    dx = xi[0] - xj[0]
+    dy = xi[1] - xj[1]
+    dz = xi[2] - xj[2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
+    inv = 1.0 / d
+    return d, dx * inv, dy * inv, dz * inv
+
+
+@njit(inline="always", fastmath=FASTMATH)
+def contact_velocity_flat(vi, wi, vj, wj, n, ai, aj):
+    cix, ciy, ciz = cross(wi[0], wi[1], wi[2], -n[0] * ai, -n[1] * ai, -n[2] * ai)
+    cjx, cjy, cjz = cross(wj[0], wj[1], wj[2], n[0] * aj, n[1] * aj, n[2] * aj)
+    dvx = vi[0] + cix - vj[0] - cjx
+    dvy = vi[1] + ciy - vj[1] - cjy
+    dvz = vi[2] + ciz - vj[2] - cjz
+    dvn = dot(dvx, dvy, dvz, n[0], n[1], n[2])
+    return dvn, dvx - dvn * n[0], dvy - dvn * n[1], dvz - dvn * n[2]
+
+
 def package_loop(pget, bget, bput):
-    """The probe's loop with the session-12 helpers; pget / bget, bput: how a particle's /
+    """The probe's loop with the package's helpers; pget / bget, bput: how a particle's /
     bond's 3-vector is read and written (row3, store3 for [n, 3]; col3, cstore3 for [3, n])."""
     @njit(parallel=True, fastmath=FASTMATH)
     def loop(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
         for b in prange(bi.shape[0]):
             i = bi[b]
             j = bj[b]
-            d, n = pair_frame_nested(pget(x, i), pget(x, j))
+            d, n = pair_frame(pget(x, i), pget(x, j))
             wi = pget(w, i)
             wj = pget(w, j)
             vi = pget(v, i)
@@ -98,7 +114,7 @@ def package_loop(pget, bget, bput):
                                        n[0], n[1], n[2]) * dt)
             t_old = tangential_part(carry_flat(bget(ft, b), bget(normal, b), n, cs, sn), n)
             ai = 0.5 * (d + r[i] - r[j])
-            dvn, dvt = contact_velocity_nested(vi, wi, vj, wj, n, ai, d - ai)
+            dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, d - ai)
             bput(ft, b, spring_increment(t_old, kt[b], dvt, dt))
             bput(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
             bput(normal, b, n)
@@ -106,13 +122,13 @@ def package_loop(pget, bget, bput):
 
 
 def flat_loop(pget, bget, bput):
-    """The same loop with the flat-tuple, IR-inlined helpers (the package's)."""
+    """The same loop with the flat-tuple, IR-inlined helpers."""
     @njit(parallel=True, fastmath=FASTMATH)
     def loop(bi, bj, x, v, w, r, normal, ft, fx, kt, dt):
         for b in prange(bi.shape[0]):
             i = bi[b]
             j = bj[b]
-            d, nx, ny, nz = pair_frame(pget(x, i), pget(x, j))
+            d, nx, ny, nz = pair_frame_flat(pget(x, i), pget(x, j))
             n = (nx, ny, nz)
             wi = pget(w, i)
             wj = pget(w, j)
@@ -122,7 +138,7 @@ def flat_loop(pget, bget, bput):
                                        n[0], n[1], n[2]) * dt)
             t_old = tangential_part(carry_flat(bget(ft, b), bget(normal, b), n, cs, sn), n)
             ai = 0.5 * (d + r[i] - r[j])
-            dvn, tx, ty, tz = contact_velocity(vi, wi, vj, wj, n, ai, d - ai)
+            dvn, tx, ty, tz = contact_velocity_flat(vi, wi, vj, wj, n, ai, d - ai)
             bput(ft, b, spring_increment(t_old, kt[b], (tx, ty, tz), dt))
             bput(fx, b, clip_flat((dvn * n[0], dvn * n[1], dvn * n[2]), t_old))
             bput(normal, b, n)

@@ -58,15 +58,15 @@ def test_carry_rotates_a_history_with_the_normal_and_the_spin():
 def test_spring_and_coulomb_cap():
     assert pf.spring_increment((1.0, 0.0, 0.0), 1e6, (0.0, 2.0, 0.0), 1e-6) == (1.0, -2.0, 0.0)
     # |(3, 4, 0)| = 5 > 2.5: scaled by one half on the magnitude, direction kept
-    *h, clipped = pf.clip_magnitude((3.0, 4.0, 0.0), 2.5)
+    h, clipped = pf.clip_magnitude((3.0, 4.0, 0.0), 2.5)
     assert clipped and h == pytest.approx((1.5, 2.0, 0.0), rel=1e-15)
-    *h, clipped = pf.clip_magnitude((3.0, 4.0, 0.0), 5.0)
-    assert not clipped and tuple(h) == (3.0, 4.0, 0.0)
+    h, clipped = pf.clip_magnitude((3.0, 4.0, 0.0), 5.0)
+    assert not clipped and h == (3.0, 4.0, 0.0)
     # a sticking spring: 0 − 1e6·0.1·1e-6 = −0.1 N, below μ F_n = 0.3·1 N
-    *ft, sliding = pf.frictional_spring((0.0, 0.0, 0.0), 1e6, (0.1, 0.0, 0.0), 1e-6, 1.0, 0.3)
+    ft, sliding = pf.frictional_spring((0.0, 0.0, 0.0), 1e6, (0.1, 0.0, 0.0), 1e-6, 1.0, 0.3)
     assert not sliding and ft == pytest.approx((-0.1, 0.0, 0.0), rel=1e-15)
     # sliding: capped at μ F_n = 0.05 N against the motion
-    *ft, sliding = pf.frictional_spring((0.0, 0.0, 0.0), 1e6, (0.1, 0.0, 0.0), 1e-6, 0.5, 0.1)
+    ft, sliding = pf.frictional_spring((0.0, 0.0, 0.0), 1e6, (0.1, 0.0, 0.0), 1e-6, 0.5, 0.1)
     assert sliding and ft == pytest.approx((-0.05, 0.0, 0.0), rel=1e-15)
 
 
@@ -96,8 +96,7 @@ def test_dashpot_coefficients_give_the_restitution_of_a_linear_spring_dashpot():
 
 def test_lever_torques_of_a_tangential_force_at_the_contact_point():
     # n = x, a_i = 1 mm, a_j = 2 mm, force q = (0, 1, 0) N on i at the contact point
-    t = pf.lever_torques((1.0, 0.0, 0.0), 1e-3, 2e-3, (0.0, 1.0, 0.0))
-    ti, tj = t[:3], t[3:]
+    ti, tj = pf.lever_torques((1.0, 0.0, 0.0), 1e-3, 2e-3, (0.0, 1.0, 0.0))
     assert ti == pytest.approx((0.0, 0.0, -1e-3), abs=1e-18)  # (−a_i n) × q
     assert tj == pytest.approx((0.0, 0.0, -2e-3), abs=1e-18)  # (a_j n) × (−q)
 
@@ -106,8 +105,7 @@ def test_non_local_terms_by_hand():
     # σ_b of two tensors, six components (xx, yy, zz, xy, yz, xz)
     sb = law.bond_tensor((2.0, 4.0, 6.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0, 2.0, 0.0))
     assert sb == (1.0, 2.0, 3.0, 1.0, 1.0, 0.0)
-    *tr, snn, lateral = law.traction(sb, (1.0, 0.0, 0.0))
-    tr = tuple(tr)
+    tr, snn, lateral = law.traction(sb, (1.0, 0.0, 0.0))
     assert tr == (1.0, 1.0, 0.0) and snn == 1.0 and lateral == 5.0  # σyy + σzz
     # Poisson term: F_n = k δ − ν A (σyy + σzz)
     assert law.normal_force(1e6, 1e-6, 0.2 * 2e-4, 5e6) == pytest.approx(1.0 - 200.0, rel=1e-14)

@@ -9,11 +9,11 @@ contact point (a_i + a_j = d for two spheres; a_j = 0 for a wall, whose contact 
 plane); velocities are those of the contact point on i relative to the one on j; forces are
 those on i (j receives the opposite). A wall is "particle j" with infinite mass and no spin.
 
-Inlining: every function returns a flat tuple of scalars (``d, nx, ny, nz``, not ``d, (nx, ny,
-nz)``) and is inlined into the kernels at numba's IR level (``inline="always"``): numba 0.68's
-parfor array analysis fails on an IR-inlined function that returns a nested tuple inside
-``prange`` ("Dimension mismatch"), and one left to LLVM to inline keeps a status check per call.
-Callers repack a vector (``n = (nx, ny, nz)``) where they pass it on.
+Inlining: the functions that return flat tuples are inlined into the kernels at numba's IR level
+(``inline="always"``; without it the bond kernel was 11% slower, 3.70 against 3.33 ms at 12,000
+spheres); those that return nested tuples (``(d, n)``, ``(dvn, dvt)``, …) are not, since numba
+0.68's parfor array analysis fails on them inside ``prange`` ("Dimension mismatch"); LLVM inlines
+those.
 """
 from __future__ import annotations
 
@@ -29,16 +29,15 @@ TANGENTIAL_MASS = 2.0 / 7.0
 
 
 # --------------------------------------------------------------------------- kinematics
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def pair_frame(xi, xj):
-    """Centre distance d [m] and the unit normal n = (x_i − x_j)/d of two centres (3-tuples):
-    ``d, nx, ny, nz``."""
+    """Centre distance d [m] and unit normal n = (x_i − x_j)/d of two centres (3-tuples)."""
     dxx = xi[0] - xj[0]
     dxy = xi[1] - xj[1]
     dxz = xi[2] - xj[2]
     d = math.sqrt(dxx * dxx + dxy * dxy + dxz * dxz)
     inv_d = 1.0 / d
-    return d, dxx * inv_d, dxy * inv_d, dxz * inv_d
+    return d, (dxx * inv_d, dxy * inv_d, dxz * inv_d)
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -75,17 +74,17 @@ def tangential_part(h, n):
     return h[0] - hn * n[0], h[1] - hn * n[1], h[2] - hn * n[2]
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def contact_velocity(vi, wi, vj, wj, n, ai, aj):
     """Normal part and tangential vector of the contact point's relative velocity
-    Δv = (v_i + ω_i × (−a_i n)) − (v_j + ω_j × (a_j n)) [m/s]: ``dvn, dvtx, dvty, dvtz``."""
+    Δv = (v_i + ω_i × (−a_i n)) − (v_j + ω_j × (a_j n)) [m/s]."""
     cix, ciy, ciz = cross(wi[0], wi[1], wi[2], -n[0] * ai, -n[1] * ai, -n[2] * ai)
     cjx, cjy, cjz = cross(wj[0], wj[1], wj[2], n[0] * aj, n[1] * aj, n[2] * aj)
     dvx = vi[0] + cix - vj[0] - cjx
     dvy = vi[1] + ciy - vj[1] - cjy
     dvz = vi[2] + ciz - vj[2] - cjz
     dvn = dot(dvx, dvy, dvz, n[0], n[1], n[2])
-    return dvn, dvx - dvn * n[0], dvy - dvn * n[1], dvz - dvn * n[2]
+    return dvn, (dvx - dvn * n[0], dvy - dvn * n[1], dvz - dvn * n[2])
 
 
 # --------------------------------------------------------------------------- springs
@@ -96,21 +95,21 @@ def spring_increment(h, k, u, dt):
     return h[0] - k * u[0] * dt, h[1] - k * u[1] * dt, h[2] - k * u[2] * dt
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def clip_magnitude(h, hmax):
     """h scaled down to |h| = hmax when longer (on the vector's magnitude, so the clip does not
-    depend on a choice of axes): ``hx, hy, hz, clipped``. hmax ≥ 0."""
+    depend on a choice of axes); returns (h, clipped). hmax ≥ 0."""
     h2 = h[0] * h[0] + h[1] * h[1] + h[2] * h[2]
     if h2 > hmax * hmax:
         sc = hmax / math.sqrt(h2)
-        return h[0] * sc, h[1] * sc, h[2] * sc, True
-    return h[0], h[1], h[2], False
+        return (h[0] * sc, h[1] * sc, h[2] * sc), True
+    return h, False
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def frictional_spring(h, kt, dvt, dt, fn, mu):
     """Tangential spring of a frictional contact: increment by −k_t Δv_t Δt, then the Coulomb
-    cap |F_t| ≤ μ F_n: ``ftx, fty, ftz [N], sliding``."""
+    cap |F_t| ≤ μ F_n. Returns (F_t [N], sliding)."""
     return clip_magnitude(spring_increment(h, kt, dvt, dt), mu * fn)
 
 
@@ -140,13 +139,13 @@ def dashpot(cn, ct, dvn, dvt, n):
 
 
 # --------------------------------------------------------------------------- torques
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def lever_torques(n, ai, aj, q):
     """Torques on i and on j [N m] of a force q on i (−q on j) at the contact point:
-    (−a_i n) × q and (a_j n) × (−q), ``tix, tiy, tiz, tjx, tjy, tjz``."""
-    tix, tiy, tiz = cross(-n[0] * ai, -n[1] * ai, -n[2] * ai, q[0], q[1], q[2])
-    tjx, tjy, tjz = cross(n[0] * aj, n[1] * aj, n[2] * aj, -q[0], -q[1], -q[2])
-    return tix, tiy, tiz, tjx, tjy, tjz
+    (−a_i n) × q and (a_j n) × (−q)."""
+    ti = cross(-n[0] * ai, -n[1] * ai, -n[2] * ai, q[0], q[1], q[2])
+    tj = cross(n[0] * aj, n[1] * aj, n[2] * aj, -q[0], -q[1], -q[2])
+    return ti, tj
 
 
 # --------------------------------------------------------------------------- small vector ops

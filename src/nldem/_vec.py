@@ -73,18 +73,3 @@ def store3(a, i, v):
     a[i, 0] = v[0]
     a[i, 1] = v[1]
     a[i, 2] = v[2]
-
-
-@njit(cache=True, inline="always")
-def col3(a, i):
-    """Column i of a [3, n] array as a 3-tuple (the kernels' read of an interaction's vector,
-    :class:`nldem.state.Field` ``columns``)."""
-    return a[0, i], a[1, i], a[2, i]
-
-
-@njit(cache=True, inline="always")
-def cstore3(a, i, v):
-    """Write the 3-tuple v into column i of a [3, n] array."""
-    a[0, i] = v[0]
-    a[1, i] = v[1]
-    a[2, i] = v[2]

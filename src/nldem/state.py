@@ -18,8 +18,7 @@ table is a float64 array (:mod:`nldem.material`).
 How to add a per-bond array (say, a damage variable)
 ----------------------------------------------------
 1. Add a ``Field`` to ``BondState.FIELDS`` (name, dtype, trailing shape, doc with its unit,
-   ``default`` if zeros will not do, ``checkpoint=False`` if it is rebuilt every step,
-   ``columns=True`` for a vector the bond or contact loop streams: see below).
+   ``default`` if zeros will not do, ``checkpoint=False`` if it is rebuilt every step).
 2. Use it in the kernel that needs it: ``B.damage[b]``.
 That is all: the constructor allocates it, the compiled loop's signature picks it up, and the
 checkpoint saves and restores it (``checkpoint=True``, the default). Per-particle, per-contact
@@ -30,12 +29,6 @@ held in plain local variables, each assigned on its own line before the loop
 (``intact = B.intact``). Writes through a named tuple's field (``B.intact[b] = 0``), through a
 tuple of arrays, or into arrays taken by tuple unpacking (``a, b = B.x, B.y``) are silently lost
 in parallel kernels. Reads through ``B.kn[b]`` are fine.
-
-Layout of the per-interaction vectors: the bonds' and contacts' vectors (normal, forces,
-torques, histories, damping coefficients) are ``columns`` fields, stored component-major: in a
-kernel ``B.ft`` is ``[3, nb]`` and bond b's vector is ``col3(B.ft, b)`` (:mod:`nldem._vec`); in
-Python ``b.ft`` is the ``[nb, 3]`` transpose view as for every other field. Particle vectors stay
-``[n, 3]`` rows (the gather writes a particle's row; the interaction loops read two rows).
 
 Conventions
 -----------
@@ -61,8 +54,7 @@ class Field:
     """One array of a state table: ``name``, ``dtype``, trailing shape ``tail`` (the array is
     ``[n, *tail]``), a one-line ``doc`` with the unit, ``default(state, n)`` (zeros when None),
     ``checkpoint`` (saved and restored by :mod:`nldem.checkpoint`) and ``required`` (must be
-    given to the constructor; the first required field sets n), ``columns`` (stored
-    component-major: see :class:`_Columns`)."""
+    given to the constructor; the first required field sets n)."""
 
     name: str
     dtype: type
@@ -71,41 +63,10 @@ class Field:
     default: Callable | None = None
     checkpoint: bool = True
     required: bool = False
-    columns: bool = False
-
-    @property
-    def store(self) -> str:
-        """Attribute under which a ``columns`` field keeps its component-major array."""
-        return "_col_" + self.name
 
     @property
     def numba_type(self):
         return types.Array(from_dtype(np.dtype(self.dtype)), 1 + len(self.tail), "C")
-
-
-class _Columns:
-    """Descriptor of a ``columns`` field: the array is stored component-major, ``[*tail, n]``
-    C-contiguous, which is what the kernel view carries (a kernel reads ``B.ft[c, b]``); the
-    attribute is its transpose, ``[n, *tail]``, so Python code indexes it like every other field
-    (``b.ft[k]``, ``b.ft[:] = 0``). Assigning an ``[n, *tail]`` array stores a component-major
-    copy.
-
-    Why: the loops over interactions then read and write each component of consecutive
-    interactions at unit stride. With the flat, IR-inlined pair functions of :mod:`nldem._pair`
-    it took the 12,000-sphere bond kernel from 4.87 to 3.66 ms and the gather from 2.04 to
-    1.45 ms (failure stage, 2 threads; benchmarks/RESULTS.md, session 13)."""
-
-    def __init__(self, field: "Field"):
-        self.store = field.store
-
-    def __get__(self, obj, cls=None):
-        if obj is None:
-            return self
-        a = obj.__dict__.get(self.store)
-        return None if a is None else a.T
-
-    def __set__(self, obj, a):
-        obj.__dict__[self.store] = None if a is None else np.ascontiguousarray(np.asarray(a).T)
 
 
 def _kernel_types(cls_name: str, fields: tuple, extra: tuple):
@@ -127,9 +88,6 @@ class ArrayState:
     def __init_subclass__(cls, **kw):
         super().__init_subclass__(**kw)
         if "FIELDS" in cls.__dict__ or "EXTRA_KERNEL" in cls.__dict__:
-            for f in cls.FIELDS:
-                if f.columns:
-                    setattr(cls, f.name, _Columns(f))
             tup, nbt = _kernel_types(cls.__name__ + "Kernel", cls.FIELDS, cls.EXTRA_KERNEL)
             globals()[tup.__name__] = tup  # importable by name: numba's disk cache pickles it
             cls.Kernel, cls.KERNEL_TYPE = tup, nbt
@@ -174,8 +132,7 @@ class ArrayState:
 
     def kernel(self):
         """The named tuple of every array (views, no copies) that the kernels take."""
-        return self.Kernel(*(self.__dict__[f.store] if f.columns else getattr(self, f.name)
-                             for f in self.FIELDS),
+        return self.Kernel(*(getattr(self, f.name) for f in self.FIELDS),
                            *(getattr(self, e[0]) for e in self.EXTRA_KERNEL))
 
     def nbytes(self) -> int:
@@ -288,17 +245,16 @@ class BondState(ArrayState):
         Field("ktw", F8, (), "torsional stiffness G J / d0 [N m/rad]"),
         Field("intact", I8, (), "1 while the bond holds, 0 once broken (then a frictional "
               "contact)", default=lambda s, n: np.ones(n, dtype=IDX)),
-        Field("normal", F8, (3,), "unit normal of the last step, from j to i", columns=True),
+        Field("normal", F8, (3,), "unit normal of the last step, from j to i"),
         Field("ft", F8, (3,), "tangential spring force on i [N] (history, global frame; "
-              "undamaged: the force applied is (1 − D) of it)", columns=True),
+              "undamaged: the force applied is (1 − D) of it)"),
         Field("fx", F8, (3,), "extra (non-local) shear force on i of the last step [N] "
-              "(damaged)", columns=True),
-        Field("moment", F8, (3,), "bending + torsion moment on i [N m] (history, undamaged)",
-              columns=True),
+              "(damaged)"),
+        Field("moment", F8, (3,), "bending + torsion moment on i [N m] (history, undamaged)"),
         Field("force", F8, (3,), "total elastic force on i of the last step [N] (read by the "
-              "break record before the bond kernel runs)", columns=True),
-        Field("torque_i", F8, (3,), "torque on i of the last step [N m]", columns=True),
-        Field("torque_j", F8, (3,), "torque on j of the last step [N m]", columns=True),
+              "break record before the bond kernel runs)"),
+        Field("torque_i", F8, (3,), "torque on i of the last step [N m]"),
+        Field("torque_j", F8, (3,), "torque on j of the last step [N m]"),
         # softening after onset (nldem.failure.softening); all zero for brittle bonds
         Field("gf", F8, (), "fracture energy of the bond per unit of its own area, "
               "G_F / s (s the crack-area share) [J/m²]; 0: brittle (breaks at onset)"),
@@ -312,10 +268,10 @@ class BondState(ArrayState):
               "Σ ψ⁰ ΔD [J] (ψ⁰ the undamaged spring energy)"),
         # constants and work arrays (rebuilt: not checkpointed)
         Field("cbond", F8, (2,), "viscous coefficients (c_n, c_t) [N s/m], constant",
-              checkpoint=False, columns=True),
-        Field("fdamp", F8, (3,), "damping force on i of the last step [N]", columns=True),
+              checkpoint=False),
+        Field("fdamp", F8, (3,), "damping force on i of the last step [N]"),
         Field("cdamp", F8, (2,), "damping coefficients in force this step [N s/m]",
-              checkpoint=False, columns=True),
+              checkpoint=False),
         Field("branch", F8, (), "a_i, centre of i to the contact point [m]"),
         Field("dist", F8, (), "centre distance d of the step [m]",
               default=lambda s, n: s.d0.copy()),
@@ -369,18 +325,17 @@ class ContactArrays(ArrayState):
     FIELDS = (
         Field("i", I8, (), "first particle", required=True),
         Field("j", I8, (), "second particle", required=True),
-        Field("ft", F8, (3,), "tangential spring force on i [N] (history)", columns=True),
-        Field("normal", F8, (3,), "unit normal of the last evaluation, from j to i", columns=True),
-        Field("force", F8, (3,), "elastic force on i [N]", columns=True),
-        Field("fdamp", F8, (3,), "damping force on i [N]", columns=True),
-        Field("cdamp", F8, (2,), "damping coefficients (c_n, c_t) [N s/m]", checkpoint=False,
-              columns=True),
-        Field("torque_i", F8, (3,), "torque on i [N m]", columns=True),
-        Field("torque_j", F8, (3,), "torque on j [N m]", columns=True),
+        Field("ft", F8, (3,), "tangential spring force on i [N] (history)"),
+        Field("normal", F8, (3,), "unit normal of the last evaluation, from j to i"),
+        Field("force", F8, (3,), "elastic force on i [N]"),
+        Field("fdamp", F8, (3,), "damping force on i [N]"),
+        Field("cdamp", F8, (2,), "damping coefficients (c_n, c_t) [N s/m]", checkpoint=False),
+        Field("torque_i", F8, (3,), "torque on i [N m]"),
+        Field("torque_j", F8, (3,), "torque on j [N m]"),
         Field("branch", F8, (), "a_i, centre of i to the contact point [m]"),
         Field("dist", F8, (), "centre distance [m]"),
         Field("dw", F8, (3,), "this step's (contact work, friction, viscous dissipation) [J]",
-              checkpoint=False, columns=True),
+              checkpoint=False),
     )
 
     EXTRA_KERNEL = BondState.EXTRA_KERNEL[:2]

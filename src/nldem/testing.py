@@ -70,8 +70,7 @@ class PairRig:
         self.xi, self.xj, self.vi, self.vj = t3(xi), t3(xj), t3(vi), t3(vj)
         self.wi, self.wj = t3(wi), t3(wj)
         self.ri, self.rj = float(ri), float(rj)
-        self.d, *n = pair_frame(self.xi, self.xj)
-        self.n = tuple(n)
+        self.d, self.n = pair_frame(self.xi, self.xj)
         if contact_point == "mid-gap":   # bonds: centre of i to the middle of the gap
             self.ai = 0.5 * (self.d + self.ri - self.rj)
         elif contact_point == "overlap":  # unbonded contacts: the middle of the overlap
@@ -79,9 +78,8 @@ class PairRig:
         else:
             raise ValueError(f"contact_point = {contact_point!r}: 'mid-gap' or 'overlap'")
         self.aj = self.d - self.ai
-        self.dvn, *dvt = contact_velocity(self.vi, self.wi, self.vj, self.wj, self.n,
-                                          self.ai, self.aj)
-        self.dvt = tuple(dvt)
+        self.dvn, self.dvt = contact_velocity(self.vi, self.wi, self.vj, self.wj, self.n,
+                                              self.ai, self.aj)
 
 
 def run_to_end(scen, sim, every: int = 10) -> dict:

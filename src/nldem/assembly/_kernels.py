@@ -52,14 +52,14 @@ def store_interaction(normal, branch, dist, force_a, fdamp_a, cdamp, torque_i, t
     (c_n, c_t) [N s/m], torques on i and on j [N m] (3-tuples) — what :func:`gather` reads."""
     branch[b] = ai
     dist[b] = d
-    cdamp[0, b] = cn
-    cdamp[1, b] = ct
+    cdamp[b, 0] = cn
+    cdamp[b, 1] = ct
     for c in range(3):
-        normal[c, b] = n[c]
-        force_a[c, b] = force[c]
-        fdamp_a[c, b] = fdamp[c]
-        torque_i[c, b] = ti[c]
-        torque_j[c, b] = tj[c]
+        normal[b, c] = n[c]
+        force_a[b, c] = force[c]
+        fdamp_a[b, c] = fdamp[c]
+        torque_i[b, c] = ti[c]
+        torque_j[b, c] = tj[c]
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)
@@ -109,21 +109,21 @@ def gather(P, K, init):
                 a = branch[b]
                 es = -1.0
                 for c in range(3):
-                    f[p, c] += force[c, b] + fdamp[c, b]
-                    t[p, c] += torque_i[c, b]
+                    f[p, c] += force[b, c] + fdamp[b, c]
+                    t[p, c] += torque_i[b, c]
             else:
                 a = dist[b] - branch[b]
                 es = 1.0
                 for c in range(3):
-                    f[p, c] -= force[c, b] + fdamp[c, b]
-                    t[p, c] += torque_j[c, b]
+                    f[p, c] -= force[b, c] + fdamp[b, c]
+                    t[p, c] += torque_j[b, c]
             for c in range(3):
                 for e in range(3):
-                    sraw[p, c, e] -= a * force[c, b] * normal[e, b]
-            cn = cdamp[0, b]
-            ct = cdamp[1, b]
+                    sraw[p, c, e] -= a * force[b, c] * normal[b, e]
+            cn = cdamp[b, 0]
+            ct = cdamp[b, 1]
             if cn != 0.0 or ct != 0.0:
-                add_damping(dmat, rmat, dcpl, p, cn, ct, normal[0, b], normal[1, b], normal[2, b],
+                add_damping(dmat, rmat, dcpl, p, cn, ct, normal[b, 0], normal[b, 1], normal[b, 2],
                             a, es)
 
 
@@ -143,9 +143,9 @@ def gather_energy(P, C):
     for p in prange(ptr.shape[0] - 1):
         for k in range(ptr[p], ptr[p + 1]):
             b = ent[k]
-            w_contact[p] += 0.5 * dw[0, b]
-            d_friction[p] += 0.5 * dw[1, b]
-            d_viscous[p] += 0.5 * dw[2, b]
+            w_contact[p] += 0.5 * dw[b, 0]
+            d_friction[p] += 0.5 * dw[b, 1]
+            d_viscous[p] += 0.5 * dw[b, 2]
 
 
 @njit(parallel=True, cache=True, fastmath=FASTMATH)

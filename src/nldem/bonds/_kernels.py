@@ -47,7 +47,7 @@ from numba import njit, prange
 from .._pair import (TANGENTIAL_MASS, add3, body_power, carry, contact_velocity, dashpot,
                      frictional_spring, lever_torques, mean_spin, pair_frame, spring_energy,
                      spring_increment, tangential_part)
-from .._vec import FASTMATH, col3, cstore3, row3
+from .._vec import FASTMATH, row3, store3
 from ..assembly._kernels import store_interaction
 from ..material import (BROKEN_POISSON, MOMENTS_ON, MU, NU, POISSON_ON, SHEAR_ON, SHEAR_TORQUE,
                         SOFTENING)
@@ -118,32 +118,29 @@ def bond_forces(P, B, law, dt):
         wj = row3(w, j)
         vi = row3(v, i)
         vj = row3(v, j)
-        d, nx, ny, nz = pair_frame(row3(x, i), row3(x, j))
-        n = (nx, ny, nz)
+        d, n = pair_frame(row3(x, i), row3(x, j))
         # carry the histories into the new frame: minimal rotation of the normal, then the mean
         # spin of the pair about the normal
-        o = col3(normal, b)
+        o = row3(normal, b)
         # the last step's forces on the bodies, with this step's velocities: the work of the
         # step, trapezoidal in the force (nldem.energy)
-        ft_prev = col3(b_ft, b)
+        ft_prev = row3(b_ft, b)
         ai_old = branch[b]
-        fd_old = col3(fdamp, b)
-        p_all_old = body_power(add3(col3(force, b), fd_old), col3(torque_i, b),
-                               col3(torque_j, b), vi, wi, vj, wj)
+        fd_old = row3(fdamp, b)
+        p_all_old = body_power(add3(row3(force, b), fd_old), row3(torque_i, b),
+                               row3(torque_j, b), vi, wi, vj, wj)
         cs, sn = mean_spin(wi, wj, n, dt)
-        t_old = tangential_part(carry(col3(b_ft, b), o, n, cs, sn), n)
-        m_old = carry(col3(b_moment, b), o, n, cs, sn)
+        t_old = tangential_part(carry(row3(b_ft, b), o, n, cs, sn), n)
+        m_old = carry(row3(b_moment, b), o, n, cs, sn)
         # branch lengths: centre to the mid-gap point
         ai = 0.5 * (d + r[i] - r[j])
         aj = d - ai
-        dvn, dvtx, dvty, dvtz = contact_velocity(vi, wi, vj, wj, n, ai, aj)
-        dvt = (dvtx, dvty, dvtz)
+        dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, aj)
         delta = B.d0[b] - d
         a = B.area[b]
-        trx, try_, trz, snn, lateral = traction(bond_tensor(six(sigma, i), six(sigma, j)), n)
-        tr = (trx, try_, trz)
-        cn = B.cbond[0, b]
-        ct = B.cbond[1, b]
+        tr, snn, lateral = traction(bond_tensor(six(sigma, i), six(sigma, j)), n)
+        cn = B.cbond[b, 0]
+        ct = B.cbond[b, 1]
         fx = (0.0, 0.0, 0.0)
         mom = (0.0, 0.0, 0.0)
         sliding = False
@@ -156,8 +153,8 @@ def bond_forces(P, B, law, dt):
                 dth = ((wi[0] - wj[0]) * dt, (wi[1] - wj[1]) * dt, (wi[2] - wj[2]) * dt)
                 mom = bending_twisting(m_old, dth, n, B.kb[b], B.ktw[b], cmom)
             # the histories stay undamaged; what acts is (1 − D) of them
-            cstore3(b_ft, b, ft)
-            cstore3(b_moment, b, mom)
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
             if soft_law != 0.0 and B.w0[b] > 0.0:  # softening since onset (failure.softening)
                 kn_b = B.kn[b]
                 wb = effective_opening(-delta, ft, kn_b, B.kt[b])
@@ -194,29 +191,28 @@ def bond_forces(P, B, law, dt):
                     ct *= root
         elif delta > 0.0:
             fn = max(normal_force(B.kn[b], delta, broken_poisson * poisson * nu * a, lateral), 0.0)
-            ftx, fty, ftz, sliding = frictional_spring(t_old, B.kt[b], dvt, dt, fn, mu)
-            ft = (ftx, fty, ftz)
+            ft, sliding = frictional_spring(t_old, B.kt[b], dvt, dt, fn, mu)
             if sliding:
                 ct = 0.0  # sliding: friction is the dissipation
-            cstore3(b_ft, b, ft)
-            cstore3(b_moment, b, mom)
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
         else:
             fn = 0.0
             ft = (0.0, 0.0, 0.0)
             cn = 0.0
             ct = 0.0
-            cstore3(b_ft, b, ft)
-            cstore3(b_moment, b, mom)
-        cstore3(b_fx, b, fx)
+            store3(b_ft, b, ft)
+            store3(b_moment, b, mom)
+        store3(b_fx, b, fx)
         fd = dashpot(cn, ct, dvn, dvt, n)
         # tangential force acting at the contact point (the couple of F_x only if asked for)
         q = (ft[0] - ct * dvt[0] + shear_torque * fx[0],
              ft[1] - ct * dvt[1] + shear_torque * fx[1],
              ft[2] - ct * dvt[2] + shear_torque * fx[2])
-        tix, tiy, tiz, tjx, tjy, tjz = lever_torques(n, ai, aj, q)
+        ti, tj = lever_torques(n, ai, aj, q)
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), add3(ft, fx))
-        ti = (tix + mom[0], tiy + mom[1], tiz + mom[2])
-        tj = (tjx - mom[0], tjy - mom[1], tjz - mom[2])
+        ti = add3(ti, mom)
+        tj = (tj[0] - mom[0], tj[1] - mom[1], tj[2] - mom[2])
         # energy: elastic work on the bond, viscous dissipation, friction of a sliding contact.
         # A dashpot acts at the contact point, so its power is f_d·Δv_cp (the last step's with
         # this step's Δv_cp: only the split between elastic and viscous is approximate; their
@@ -236,12 +232,10 @@ def bond_forces(P, B, law, dt):
         energy[b] += w_el
         fric = 0.0
         if sliding and not just_broke:  # the tangential spring's work beyond what it holds
-            lox, loy, loz, mox, moy, moz = lever_torques(o, ai_old, dist[b] - ai_old, ft_prev)
-            lix, liy, liz, ljx, ljy, ljz = lever_torques(n, ai, aj, ft)
-            w_t = -0.5 * dt * (body_power(ft_prev, (lox, loy, loz), (mox, moy, moz),
-                                          vi, wi, vj, wj)
-                               + body_power(ft, (lix, liy, liz), (ljx, ljy, ljz),
-                                            vi, wi, vj, wj))
+            li_old, lj_old = lever_torques(o, ai_old, dist[b] - ai_old, ft_prev)
+            li, lj = lever_torques(n, ai, aj, ft)
+            w_t = -0.5 * dt * (body_power(ft_prev, li_old, lj_old, vi, wi, vj, wj)
+                               + body_power(ft, li, lj, vi, wi, vj, wj))
             fric = w_t - (spring_energy(ft, B.kt[b]) - spring_energy(ft_prev, B.kt[b]))
         if fric != 0.0:
             b_fric[b] += fric

@@ -21,15 +21,15 @@ def bond_tensor(si, sj):
             0.5 * (si[3] + sj[3]), 0.5 * (si[4] + sj[4]), 0.5 * (si[5] + sj[5]))
 
 
-@njit(cache=True, inline="always", fastmath=FASTMATH)
+@njit(cache=True, fastmath=FASTMATH)
 def traction(s, n):
     """The traction σ n [Pa], its normal part n·σ·n and σ'_t1t1 + σ'_t2t2 = tr σ − n·σ·n (the
-    lateral stress sum of the Poisson term): ``tx, ty, tz, snn, lateral``."""
+    lateral stress sum of the Poisson term)."""
     tx = s[0] * n[0] + s[3] * n[1] + s[5] * n[2]
     ty = s[3] * n[0] + s[1] * n[1] + s[4] * n[2]
     tz = s[5] * n[0] + s[4] * n[1] + s[2] * n[2]
     snn = dot(tx, ty, tz, n[0], n[1], n[2])
-    return tx, ty, tz, snn, s[0] + s[1] + s[2] - snn
+    return (tx, ty, tz), snn, s[0] + s[1] + s[2] - snn
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)
@@ -48,9 +48,8 @@ def extra_shear(area, tr, snn, n, t_old):
     gy = -area * (tr[1] - snn * n[1])
     gz = -area * (tr[2] - snn * n[2])
     gmag2 = gx * gx + gy * gy + gz * gz
-    px, py, pz, _ = clip_magnitude((gx - t_old[0], gy - t_old[1], gz - t_old[2]),
-                                   math.sqrt(gmag2))
-    return px, py, pz
+    p, _ = clip_magnitude((gx - t_old[0], gy - t_old[1], gz - t_old[2]), math.sqrt(gmag2))
+    return p
 
 
 @njit(cache=True, inline="always", fastmath=FASTMATH)

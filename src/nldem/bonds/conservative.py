@@ -279,9 +279,9 @@ def correction_forces(P, B, dt):
         i = bi[b]
         j = bj[b]
         fx, fy, fz = correction_force(cq, x0, i, j)
-        force[0, b] += fx
-        force[1, b] += fy
-        force[2, b] += fz
+        force[b, 0] += fx
+        force[b, 1] += fy
+        force[b, 2] += fz
         energy[b] -= 0.5 * dt * (fx * (v[i, 0] - v[j, 0]) + fy * (v[i, 1] - v[j, 1])
                                  + fz * (v[i, 2] - v[j, 2]))
 

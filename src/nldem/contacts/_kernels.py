@@ -23,7 +23,7 @@ from numba import njit, prange
 from .._pair import (add3, body_power, carry, contact_velocity, dashpot, dashpot_coefficients,
                      frictional_spring, hertz_mindlin, lever_torques, mean_spin, pair_frame,
                      spring_energy, tangential_part)
-from .._vec import FASTMATH, col3, cstore3, row3
+from .._vec import FASTMATH, row3, store3
 from ..assembly._kernels import store_interaction
 from ..material import GAMMA, HERTZ, MU, NU, SHEAR_MOD, YOUNG
 
@@ -58,20 +58,19 @@ def contact_forces(P, C, law, dt):
     for c in prange(C.i.shape[0]):
         i = C.i[c]
         j = C.j[c]
-        d, nx, ny, nz = pair_frame(row3(x, i), row3(x, j))
-        n = (nx, ny, nz)
+        d, n = pair_frame(row3(x, i), row3(x, j))
         ov = r[i] + r[j] - d
         ai = r[i] - 0.5 * ov
         # the last step's forces on the bodies, with this step's velocities (nldem.energy)
-        f_old = col3(force, c)
-        fd_old = col3(fdamp, c)
+        f_old = row3(force, c)
+        fd_old = row3(fdamp, c)
         was_on = (f_old[0] != 0.0 or f_old[1] != 0.0 or f_old[2] != 0.0
                   or fd_old[0] != 0.0 or fd_old[1] != 0.0 or fd_old[2] != 0.0)
         if ov <= 0.0 and not was_on:
-            dw[0, c] = 0.0
-            dw[1, c] = 0.0
-            dw[2, c] = 0.0
-            cstore3(c_ft, c, zero)
+            dw[c, 0] = 0.0
+            dw[c, 1] = 0.0
+            dw[c, 2] = 0.0
+            store3(c_ft, c, zero)
             store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
                               c, n, ai, d, zero, zero, 0.0, 0.0, zero, zero)
             continue
@@ -79,30 +78,28 @@ def contact_forces(P, C, law, dt):
         wj = row3(w, j)
         vi = row3(v, i)
         vj = row3(v, j)
-        o = col3(normal, c)
-        ft_prev = col3(c_ft, c)
+        o = row3(normal, c)
+        ft_prev = row3(c_ft, c)
         ai_old = branch[c]
         aj_old = dist[c] - ai_old
-        p_all_old = body_power(add3(f_old, fd_old), col3(torque_i, c), col3(torque_j, c),
+        p_all_old = body_power(add3(f_old, fd_old), row3(torque_i, c), row3(torque_j, c),
                                vi, wi, vj, wj)
         if ov <= 0.0:  # the pair opened during the step: the half of the work of its last force
-            tix, tiy, tiz, tjx, tjy, tjz = lever_torques(o, ai_old, aj_old,
-                                                         tangential_part(fd_old, o))
-            p_d_old = body_power(fd_old, (tix, tiy, tiz), (tjx, tjy, tjz), vi, wi, vj, wj)
-            dw[0, c] = -0.5 * dt * (p_all_old - p_d_old)
-            dw[1, c] = 0.0
-            dw[2, c] = -0.5 * dt * p_d_old
-            cstore3(c_ft, c, zero)
+            tdi_old, tdj_old = lever_torques(o, ai_old, aj_old, tangential_part(fd_old, o))
+            p_d_old = body_power(fd_old, tdi_old, tdj_old, vi, wi, vj, wj)
+            dw[c, 0] = -0.5 * dt * (p_all_old - p_d_old)
+            dw[c, 1] = 0.0
+            dw[c, 2] = -0.5 * dt * p_d_old
+            store3(c_ft, c, zero)
             store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
                               c, n, ai, d, zero, zero, 0.0, 0.0, zero, zero)
             continue
         aj = d - ai
-        h = col3(c_ft, c)
+        h = row3(c_ft, c)
         if h[0] != 0.0 or h[1] != 0.0 or h[2] != 0.0:
             cs, sn = mean_spin(wi, wj, n, dt)
-            h = tangential_part(carry(h, col3(normal, c), n, cs, sn), n)
-        dvn, dvtx, dvty, dvtz = contact_velocity(vi, wi, vj, wj, n, ai, aj)
-        dvt = (dvtx, dvty, dvtz)
+            h = tangential_part(carry(h, row3(normal, c), n, cs, sn), n)
+        dvn, dvt = contact_velocity(vi, wi, vj, wj, n, ai, aj)
         if hertz != 0.0:
             fn, kn, kt = hertz_mindlin(young / (2.0 * (1.0 - nu * nu)), gmod / (2.0 * (2.0 - nu)),
                                        r[i] * r[j] / (r[i] + r[j]), ov)
@@ -111,18 +108,15 @@ def contact_forces(P, C, law, dt):
             fn = kn * ov
             kt = kn * gmod / young
         cn, ct = dashpot_coefficients(gamma, m[i] * m[j] / (m[i] + m[j]), kn, kt)
-        ftx, fty, ftz, sliding = frictional_spring(h, kt, dvt, dt, fn, mu)
-        ft = (ftx, fty, ftz)
+        ft, sliding = frictional_spring(h, kt, dvt, dt, fn, mu)
         if sliding:
             ct = 0.0
-        cstore3(c_ft, c, ft)
+        store3(c_ft, c, ft)
         # no clamp of the dashpot: the linear dashpot's e(γ) relation (e = 0 ⇒ γ = 1) assumes
         # none; clamping the pull would let a critically damped sphere leave at ~e⁻² of its speed
         fd = dashpot(cn, ct, dvn, dvt, n)
         q = (ft[0] - ct * dvt[0], ft[1] - ct * dvt[1], ft[2] - ct * dvt[2])
-        tix, tiy, tiz, tjx, tjy, tjz = lever_torques(n, ai, aj, q)
-        ti = (tix, tiy, tiz)
-        tj = (tjx, tjy, tjz)
+        ti, tj = lever_torques(n, ai, aj, q)
         elastic = add3((fn * n[0], fn * n[1], fn * n[2]), ft)
         # energy: work on the contact, its viscous dissipation, and friction when sliding
         # a dashpot's power is f_d·Δv_cp (the last step's with this step's Δv_cp: the split is
@@ -133,16 +127,14 @@ def contact_forces(P, C, law, dt):
         p_all = body_power(add3(elastic, fd), ti, tj, vi, wi, vj, wj)
         fric = 0.0
         if sliding:
-            lox, loy, loz, mox, moy, moz = lever_torques(o, ai_old, aj_old, ft_prev)
-            lix, liy, liz, ljx, ljy, ljz = lever_torques(n, ai, aj, ft)
-            w_t = -0.5 * dt * (body_power(ft_prev, (lox, loy, loz), (mox, moy, moz),
-                                          vi, wi, vj, wj)
-                               + body_power(ft, (lix, liy, liz), (ljx, ljy, ljz),
-                                            vi, wi, vj, wj))
+            li_old, lj_old = lever_torques(o, ai_old, aj_old, ft_prev)
+            li, lj = lever_torques(n, ai, aj, ft)
+            w_t = -0.5 * dt * (body_power(ft_prev, li_old, lj_old, vi, wi, vj, wj)
+                               + body_power(ft, li, lj, vi, wi, vj, wj))
             fric = w_t - (spring_energy(ft, kt) - spring_energy(ft_prev, kt))
-        dw[0, c] = -0.5 * dt * (p_all_old - p_d_old + p_all - p_d)
-        dw[1, c] = fric
-        dw[2, c] = -0.5 * dt * (p_d_old + p_d)
+        dw[c, 0] = -0.5 * dt * (p_all_old - p_d_old + p_all - p_d)
+        dw[c, 1] = fric
+        dw[c, 2] = -0.5 * dt * (p_d_old + p_d)
         store_interaction(normal, branch, dist, force, fdamp, cdamp, torque_i, torque_j,
                           c, n, ai, d, elastic, fd, cn, ct, ti, tj)
 

@@ -151,7 +151,7 @@ def break_bonds(P, B, params, fn, bound, convex, step, soft):
                 dy = x[i, 1] - x[j, 1]
                 dz = x[i, 2] - x[j, 2]
                 un = math.sqrt(dx * dx + dy * dy + dz * dz) - B.d0[b]
-                wb = effective_opening(un, (B.ft[0, b], B.ft[1, b], B.ft[2, b]), kn, B.kt[b])
+                wb = effective_opening(un, (B.ft[b, 0], B.ft[b, 1], B.ft[b, 2]), kn, B.kt[b])
                 k0 = max(wb, max(s1, 0.0) * B.area[b] / kn)
                 if k0 > 0.0 and B.gf[b] * B.area[b] > 0.5 * kn * k0 * k0:
                     w0[b] = k0
@@ -161,12 +161,12 @@ def break_bonds(P, B, params, fn, bound, convex, step, soft):
             brk_step[b] = step
             for c in range(3):
                 brk_mid[b, c] = 0.5 * (x[i, c] + x[j, c])
-            fnb = force[0, b] * normal[0, b] + force[1, b] * normal[1, b] + \
-                force[2, b] * normal[2, b]
+            fnb = force[b, 0] * normal[b, 0] + force[b, 1] * normal[b, 1] + \
+                force[b, 2] * normal[b, 2]
             brk_fn[b] = fnb
-            brk_ft[b] = math.sqrt(max((force[0, b] - fnb * normal[0, b]) ** 2
-                                      + (force[1, b] - fnb * normal[1, b]) ** 2
-                                      + (force[2, b] - fnb * normal[2, b]) ** 2, 0.0))
+            brk_ft[b] = math.sqrt(max((force[b, 0] - fnb * normal[b, 0]) ** 2
+                                      + (force[b, 1] - fnb * normal[b, 1]) ** 2
+                                      + (force[b, 2] - fnb * normal[b, 2]) ** 2, 0.0))
             brk_ps[b, 0] = s1
             brk_ps[b, 1] = s2
             brk_ps[b, 2] = s3

@@ -250,14 +250,14 @@ def neighbour_sweep(P, K):
         for k in range(ptr[p], ptr[p + 1]):
             b = ent[k]
             q = bj[b] if bi[b] == p else bi[b]
-            cn = cdamp[0, b]
-            ct = cdamp[1, b]
+            cn = cdamp[b, 0]
+            ct = cdamp[b, 1]
             ux = dv0[q, 0]
             uy = dv0[q, 1]
             uz = dv0[q, 2]
-            nx = normal[0, b]
-            ny = normal[1, b]
-            nz = normal[2, b]
+            nx = normal[b, 0]
+            ny = normal[b, 1]
+            nz = normal[b, 2]
             dn = (cn - ct) * (nx * ux + ny * uy + nz * uz)
             sx += ct * ux + dn * nx
             sy += ct * uy + dn * ny

@@ -128,24 +128,20 @@ def wall_forces(P, W, law, dt):
                 kn = young * math.pi * r[i]
                 fn = kn * ov
                 kt = kn * gmod / young
-            dvn, dvtx, dvty, dvtz = contact_velocity(vi, wi, vw, zero, n, h, 0.0)
-            dvt = (dvtx, dvty, dvtz)
+            dvn, dvt = contact_velocity(vi, wi, vw, zero, n, h, 0.0)
             cn, ct = dashpot_coefficients(gamma, m[i], kn, kt)
             # spring history, kept in the (fixed) wall plane
             ft_prev = (ftw[i, k, 0], ftw[i, k, 1], ftw[i, k, 2])
             hist = tangential_part(ft_prev, n)
-            ftx, fty, ftz, sliding = frictional_spring(hist, kt, dvt, dt, fn, wmu[k])
-            ft = (ftx, fty, ftz)
+            ft, sliding = frictional_spring(hist, kt, dvt, dt, fn, wmu[k])
             if sliding:
                 ct = 0.0
             e = add3((fn * n[0], fn * n[1], fn * n[2]), ft)
             # no clamp of the dashpot (see the contact kernel)
             fd = dashpot(cn, ct, dvn, dvt, n)
             g = add3(e, fd)
-            tix, tiy, tiz, _, _, _ = lever_torques(n, h, 0.0, (ft[0] - ct * dvt[0],
-                                                               ft[1] - ct * dvt[1],
-                                                               ft[2] - ct * dvt[2]))
-            ti = (tix, tiy, tiz)
+            ti, _ = lever_torques(n, h, 0.0, (ft[0] - ct * dvt[0], ft[1] - ct * dvt[1],
+                                              ft[2] - ct * dvt[2]))
             # energy: work on the contact, viscous dissipation, friction when sliding
             p_e = body_power(e, cross3(l, e), zero, vi, wi, vw, zero)
             p_d = body_power(fd, cross3(l, fd), zero, vi, wi, vw, zero)
