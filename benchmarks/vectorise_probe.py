@@ -19,7 +19,10 @@ with the vector accessors of each layout):
 
 For each: the best time of 5 blocks of 50 calls [ms] and the number of packed (ymm/zmm)
 double-precision instructions in the assembly. All agree to rounding (checked).
-Session 12 (benchmarks/RESULTS.md): only the last two vectorise.
+Session 12 (benchmarks/RESULTS.md): only the last two vectorise. Session 13: the whole bond
+kernel built the last way, and split so that its intact-bond loop has no branch
+(``benchmarks/experiments/vectorised_bond_loop.diff``), vectorises too, but runs no faster than
+the scalar kernel on this host: the probe's gain does not carry over.
 """
 from __future__ import annotations
 
