@@ -80,7 +80,9 @@ def test_a_signal_during_the_set_up_ends_the_run_at_once_and_leaves_no_folder(tm
     time.sleep(1.0)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=600)
-    assert proc.returncode == 130, err[-2000:]
+    # a crash's report (faulthandler) starts with the stacks and ends with the list of extension
+    # modules: show its start (the list alone, ~1,800 characters, hid the stack in session 13)
+    assert proc.returncode == 130, f"rc {proc.returncode}; stderr begins:\n{err[:6000]}"
     assert "during the set-up" in err or "before the first step" in err, err[-2000:]
     assert not out.exists()
     assert not list(cache.glob("*.npz")) if cache.exists() else True  # the packing never ended
