@@ -27,6 +27,19 @@ def dot(ax, ay, az, bx, by, bz):
 
 
 @njit(cache=True, inline="always")
+def sym_cofactors(m00, m11, m22, m01, m12, m02):
+    """Cofactors (c00, c01, c02, c11, c12, c22) and determinant of the symmetric 3×3 matrix M
+    (M⁻¹ = C / det)."""
+    c00 = m11 * m22 - m12 * m12
+    c01 = m02 * m12 - m01 * m22
+    c02 = m01 * m12 - m11 * m02
+    c11 = m00 * m22 - m02 * m02
+    c12 = m01 * m02 - m00 * m12
+    c22 = m00 * m11 - m01 * m01
+    return c00, c01, c02, c11, c12, c22, m00 * c00 + m01 * c01 + m02 * c02
+
+
+@njit(cache=True, inline="always")
 def rotate_minimal(vx, vy, vz, ox, oy, oz, nx, ny, nz):
     """Rotate vector v by the smallest rotation taking unit vector o onto unit vector n.
 

@@ -43,7 +43,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .._vec import FASTMATH
+from .._vec import FASTMATH, sym_cofactors
 from ..failure.principal import principal_stresses
 from ..material import CONS_D, CONS_LAMBDA, CONS_MU, CONSERVATIVE
 
@@ -82,13 +82,7 @@ def fit_gram(p, x0, ptr, ent, bi, bj, intact, cnt, ginv, ok):
         g01 += rx * ry
         g12 += ry * rz
         g02 += rx * rz
-    c00 = g11 * g22 - g12 * g12
-    c01 = g02 * g12 - g01 * g22
-    c02 = g01 * g12 - g11 * g02
-    c11 = g00 * g22 - g02 * g02
-    c12 = g01 * g02 - g00 * g12
-    c22 = g00 * g11 - g01 * g01
-    det = g00 * c00 + g01 * c01 + g02 * c02
+    c00, c01, c02, c11, c12, c22, det = sym_cofactors(g00, g11, g22, g01, g12, g02)
     tr3 = (g00 + g11 + g22) / 3.0
     lmin = principal_stresses(g00, g11, g22, g01, g12, g02)[2] if cnt >= MIN_BONDS else 0.0
     if cnt < MIN_BONDS or lmin < MIN_CONDITION * tr3 or det <= 0.0:

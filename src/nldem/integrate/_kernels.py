@@ -42,7 +42,7 @@ import math
 
 from numba import njit, prange
 
-from .._vec import FASTMATH, cross
+from .._vec import FASTMATH, cross, sym_cofactors
 
 #: default of the largest explicit damping number Δt λ(D)/m kept explicit (stable below 2), the
 #: config's ``solver.explicit_damping_limit``: a smaller value raises the stable step (one
@@ -58,22 +58,9 @@ DAMPING_SWEEPS = 1
 
 
 @njit(cache=True, inline="always")
-def _sym_cofactors(m00, m11, m22, m01, m12, m02):
-    """Cofactors (c00, c01, c02, c11, c12, c22) and determinant of the symmetric 3×3 matrix M
-    (M⁻¹ = C / det)."""
-    c00 = m11 * m22 - m12 * m12
-    c01 = m02 * m12 - m01 * m22
-    c02 = m01 * m12 - m11 * m02
-    c11 = m00 * m22 - m02 * m02
-    c12 = m01 * m02 - m00 * m12
-    c22 = m00 * m11 - m01 * m01
-    return c00, c01, c02, c11, c12, c22, m00 * c00 + m01 * c01 + m02 * c02
-
-
-@njit(cache=True, inline="always")
 def _solve_sym(a, dxx, dyy, dzz, dxy, dyz, dxz, bx, by, bz):
     """Solve (a I + D) y = b for symmetric D (stored xx, yy, zz, xy, yz, xz) by cofactors."""
-    c00, c01, c02, c11, c12, c22, det = _sym_cofactors(a + dxx, a + dyy, a + dzz, dxy, dyz, dxz)
+    c00, c01, c02, c11, c12, c22, det = sym_cofactors(a + dxx, a + dyy, a + dzz, dxy, dyz, dxz)
     inv = 1.0 / det
     return ((c00 * bx + c01 * by + c02 * bz) * inv,
             (c01 * bx + c11 * by + c12 * bz) * inv,
@@ -101,7 +88,7 @@ def _coupled_solve(m, inertia, hv, hw, d, r, s, fx, fy, fz, tx, ty, tz):
     cross-product matrix, [s]× u = s × u) by the Schur complement on the rotations; returns
     (a, α) as a 6-tuple [m/s², rad/s²]."""
     # A = m I + h_v D and its inverse (symmetric, cofactors)
-    c00, c01, c02, c11, c12, c22, det = _sym_cofactors(m + hv * d[0], m + hv * d[1],
+    c00, c01, c02, c11, c12, c22, det = sym_cofactors(m + hv * d[0], m + hv * d[1],
                                                        m + hv * d[2], hv * d[3], hv * d[4],
                                                        hv * d[5])
     inv = 1.0 / det
